@@ -177,3 +177,55 @@ TEST(Deposit, dem_sedimentation_settles_into_a_dense_bed_with_small_overlaps) {
     EXPECT_GE(r.bed.particles.position[i].x(), 0.0);
   }
 }
+
+// The DEM's contact loop against closed forms, one moving sphere at a time.
+namespace {
+io::Box periodic_box(double side) {
+  io::Box box;
+  box.hi = Vec3(side, side, 1e-3);
+  box.periodic = {true, true, false};
+  return box;
+}
+}  // namespace
+
+TEST(DemDynamics, a_sphere_dropped_on_the_plate_rebounds_at_the_restitution_coefficient) {
+  // No gravity: the sphere meets the plane z = 0 at 0.1 m/s and must leave at e × 0.1 m/s, without spin or
+  // lateral drift (a normal impact). Hertz contact time ~4.6 µs ≈ 23 steps: Verlet's error is below 1 %.
+  for (double e : {0.5, 0.9}) {
+    DemOptions o;
+    o.gravity = 0.0;
+    o.insert_velocity = 0.1;
+    o.contact.restitution = e;
+    o.steps = 3000;
+    o.history_every = 3000;
+    const auto out = sediment(Particles{}, periodic_box(0.2e-3), 0.0, {30e-6}, 7950.0, o, 3);
+    ASSERT_EQ(out.velocity.size(), 1u);
+    EXPECT_NEAR(out.velocity[0].z(), e * 0.1, 0.01 * e * 0.1) << "e = " << e;
+    EXPECT_LT(std::hypot(out.velocity[0].x(), out.velocity[0].y()), 1e-9);
+  }
+}
+
+TEST(DemDynamics, a_sphere_dropped_on_a_lattice_comes_to_rest_in_a_pocket) {
+  // One sphere of the lattice's diameter d falls onto a fixed simple-square layer of touching spheres (spacing d).
+  // It rolls off whatever it lands on and rests on four of them: its centre is d/√2 above theirs, up to a
+  // Hertzian overlap of ~1e-5 d under its own weight.
+  const double d = 30e-6;
+  const io::Box box = periodic_box(8 * d);
+  const Particles floor = make_substrate(box, d, d, 7950.0, 300.0);
+  ASSERT_EQ(floor.size(), 64u);
+  for (std::uint64_t seed : {1, 2, 3}) {
+    DemOptions o;
+    o.insert_velocity = 0.0;
+    o.steps = 150000;  // 30 ms
+    o.history_every = 150000;
+    const auto out = sediment(floor, box, -1e-3, {d}, 7950.0, o, seed);
+    const double rest = -0.5 * d + d / std::sqrt(2.0);
+    EXPECT_NEAR(out.position[0].z(), rest, 1e-3 * d) << "seed " << seed;
+    EXPECT_LT(out.velocity[0].norm(), 1e-4) << "seed " << seed;
+    // Above the centre of a square of four lattice spheres (theirs at (i + 1/2) d, so at a multiple of d).
+    for (int k = 0; k < 2; ++k) {
+      const double u = out.position[0][k] / d;
+      EXPECT_NEAR(u, std::round(u), 1e-2) << "seed " << seed;
+    }
+  }
+}
