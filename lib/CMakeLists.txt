@@ -12,14 +12,31 @@ endforeach()
 find_library(POLYCLIPPING_LIBRARY polyclipping REQUIRED)
 find_path(POLYCLIPPING_INCLUDE_DIR polyclipping/clipper.hpp REQUIRED)
 
+# The sources that include CGAL build apart: CGAL's interface adds -frounding-math, which its filtered predicates
+# need but which stops GCC from vectorising any loop with a square root (the DEM and thermal kernels).
+set(LPBF_CGAL_SOURCES)
+foreach(source ${LPBF_SOURCES})
+  file(STRINGS ${source} cgal_includes REGEX "^#include <CGAL/")
+  if(cgal_includes)
+    list(APPEND LPBF_CGAL_SOURCES ${source})
+  endif()
+endforeach()
+list(REMOVE_ITEM LPBF_SOURCES ${LPBF_CGAL_SOURCES})
+add_library(lpbf_cgal OBJECT ${LPBF_CGAL_SOURCES})
+target_include_directories(lpbf_cgal PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/generated)
+target_compile_options(lpbf_cgal PRIVATE ${LPBF_WARNINGS})
+target_link_libraries(lpbf_cgal PRIVATE CGAL::CGAL Eigen3::Eigen)
+
 add_library(lpbf STATIC ${LPBF_SOURCES})
 target_include_directories(lpbf PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>)
-target_compile_options(lpbf PRIVATE ${LPBF_WARNINGS})
+# No errno from the math functions and no floating-point traps (lpbf never enables them): lets GCC inline sqrt and
+# turn the selects of the contact law into blends, so the DEM's contact loop runs in SIMD lanes.
+target_compile_options(lpbf PRIVATE ${LPBF_WARNINGS} -fno-math-errno -fno-trapping-math)
 target_compile_definitions(lpbf PUBLIC LPBF_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 target_link_libraries(lpbf
   PUBLIC Eigen3::Eigen CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE CGAL::CGAL ${POLYCLIPPING_LIBRARY} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus ${VTK_LIBRARIES})
+  PRIVATE lpbf_cgal ${POLYCLIPPING_LIBRARY} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus ${VTK_LIBRARIES})
 target_include_directories(lpbf SYSTEM PRIVATE ${HDF5_C_INCLUDE_DIRS} ${POLYCLIPPING_INCLUDE_DIR})
 target_compile_definitions(lpbf PRIVATE ${HDF5_C_DEFINITIONS})

@@ -23,6 +23,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace lpbf::physics {
 
@@ -74,24 +75,36 @@ class HertzMindlin {
   static T normal_force(const ContactStiffnessT<T>& k, T overlap, T overlap_rate) {
     return k.kn * overlap + k.gamma_n * overlap_rate;
   }
+  // The tangential spring ξ carried into the current tangent plane (normal n, unit), keeping its length, as
+  // LIGGGHTS does each step before adding v_t Δt.
+  template <class V, class T = typename V::Scalar>
+  static void project_spring(V& spring, const V& n) {
+    const T before = spring.squaredNorm();
+    spring -= spring.dot(n) * n;
+    const T after = spring.squaredNorm();
+    const T scale = std::sqrt(before / std::max(after, std::numeric_limits<T>::min()));
+    spring *= after > T(0) ? scale : T(1);
+  }
   // Tangential force F_t = −k_t ξ − γ_t v_t for the spring ξ (accumulated tangential displacement, already in the
   // tangent plane), capped at μ max(F_n, 0); on sliding ξ is reset so the spring matches the capped force.
+  // Branch-free (both outcomes computed, one selected), so a loop over contacts runs in SIMD lanes.
   template <class V, class T>
   V tangential_force(V& spring, const V& v_t, const ContactStiffnessT<T>& k, T normal_force) const {
-    V f = -k.kt * spring - k.gamma_t * v_t;
+    const V trial = -k.kt * spring - k.gamma_t * v_t;
     const T cap = T(friction_) * std::max(normal_force, T(0));
-    const T f2 = f.squaredNorm();
-    if (f2 > cap * cap) {
-      f *= cap / std::sqrt(f2);
-      spring = k.kt > T(0) ? V(-(f + k.gamma_t * v_t) / k.kt) : V(V::Zero());
-    }
+    const T f2 = trial.squaredNorm();
+    const bool slides = f2 > cap * cap;
+    const T scale = cap / std::sqrt(std::max(f2, std::numeric_limits<T>::min()));
+    const V f = (slides ? scale : T(1)) * trial;
+    const T inv_kt = T(1) / std::max(k.kt, std::numeric_limits<T>::min());
+    const V reset = -(f + k.gamma_t * v_t) * inv_kt;  // k_t > 0 for any overlap δ > 0
+    for (int c = 0; c < 3; ++c) spring[c] = slides ? reset[c] : spring[c];
     return f;
   }
-  // CDT rolling-resistance torque on i for the relative angular velocity ω_i − ω_j.
+  // CDT rolling-resistance torque on i for the relative angular velocity ω_i − ω_j (zero when it is zero).
   template <class V, class T>
   V rolling_torque(const V& omega_rel, T normal_force, T r_eff) const {
-    const T w = omega_rel.norm();
-    if (w <= T(0) || rolling_ <= 0.0) return V::Zero();
+    const T w = std::max(omega_rel.norm(), std::numeric_limits<T>::min());
     return V(T(-rolling_) * r_eff * std::max(normal_force, T(0)) / w * omega_rel);
   }
 

@@ -14,12 +14,15 @@
 // far inside float's range: overlaps 1e-10..1e-7 m, forces 1e-12..1e-6 N).
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <numbers>
+#include <memory>
 #include <random>
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/triple.hpp"
 #include "physics/contact_hertz_mindlin.hpp"
 #include "stages/deposit.hpp"
 
@@ -41,7 +44,80 @@ struct Entry {
   std::uint32_t j;  // index | image code << 28
   float s[3];       // tangential spring (accumulated tangential displacement), m
 };
-constexpr std::uint32_t index_mask = (1u << 28) - 1;
+constexpr std::uint32_t index_mask = (1u << 27) - 1;
+constexpr std::uint32_t touching_bit = 1u << 27;  // in Near::j: the pair overlapped at the last force evaluation
+
+// A pair of the near list: its partner (index, image code, touching flag) and its entry in the Verlet list.
+struct Near {
+  std::uint32_t j, q;
+};
+// A moving particle close enough to the plane to touch it before the next list build, with its spring.
+struct WallPair {
+  std::uint32_t i;
+  float s[3];
+};
+constexpr std::uint32_t wall_code = 1u << 31, side_wall = 0xFFFFFFFFu;  // Batch::q of wall contacts
+
+// One batch of contacts in structure-of-arrays form (about 40 kB, so it stays in the L1/L2 cache).
+struct Batch {
+  static constexpr int capacity = 256;
+  int n = 0;
+  std::uint32_t i[capacity], q[capacity];  // q: the pair's Verlet-list entry, or a wall code
+  // Inputs: branch vector d (i to j), h = (r_i + r_j)² − |d|², both bodies' radius and inverse mass, the spring.
+  alignas(64) float dx[capacity], dy[capacity], dz[capacity], h[capacity];
+  alignas(64) float ri[capacity], rj[capacity], imi[capacity], imj[capacity];
+  alignas(64) float sx[capacity], sy[capacity], sz[capacity];  // spring in and out
+  alignas(64) float v[3][capacity];  // v_i − v_j
+  alignas(64) float o[3][capacity];  // r_i ω_i + r_j ω_j
+  alignas(64) float w[3][capacity];  // ω_i − ω_j
+  // Outputs: force on i, n × F_t (torque per lever arm), rolling torque on i, overlap / smaller diameter.
+  alignas(64) float f[3][capacity], t[3][capacity], roll[3][capacity];
+  alignas(64) float ov[capacity];
+};
+
+// The contact law over a batch, one contact per SIMD lane: no branches (selects only), no aliasing.
+template <bool Rolling>
+[[gnu::always_inline]] inline void contact_lanes(Batch& b, const physics::HertzMindlin& law, float dt) {
+  using V3 = Triple<float>;
+  const int n = b.n;
+#pragma GCC ivdep
+  for (int k = 0; k < n; ++k) {
+    const V3 d(b.dx[k], b.dy[k], b.dz[k]);
+    const float dist = d.norm();
+    const V3 nrm = d * (1.0f / dist);  // unit, from i to j
+    const float ri = b.ri[k], rj = b.rj[k];
+    const float delta = b.h[k] / (ri + rj + dist);
+    // Velocity of i's contact point relative to j's: v_i − v_j + (r_i ω_i + r_j ω_j) × n.
+    const V3 vrel = V3(b.v[0][k], b.v[1][k], b.v[2][k]) + V3(b.o[0][k], b.o[1][k], b.o[2][k]).cross(nrm);
+    const float vn = vrel.dot(nrm);  // > 0: approaching
+    const V3 vt = vrel - vn * nrm;
+    // R* = r_i r_j / (r_i + r_j) and m* = 1 / (1/m_i + 1/m_j) with one division; a wall (r_j = 0): R* = r_i.
+    const float rsum = ri + rj, imsum = b.imi[k] + b.imj[k];
+    const float inv = 1.0f / (rsum * imsum);
+    const float reff = rj > 0.f ? ri * rj * imsum * inv : ri;
+    const float meff = rsum * inv;
+    const auto st = law.stiffness<float>(delta, reff, meff);
+    const float fn = physics::HertzMindlin::normal_force(st, delta, vn);
+    V3 spring(b.sx[k], b.sy[k], b.sz[k]);
+    physics::HertzMindlin::project_spring(spring, nrm);
+    spring += vt * dt;
+    const V3 ft = law.tangential_force(spring, vt, st, fn);
+    b.sx[k] = spring.x(), b.sy[k] = spring.y(), b.sz[k] = spring.z();
+    const V3 f = -fn * nrm + ft;
+    const V3 t = nrm.cross(ft);  // torque per unit lever arm: r_i n × F_t on i, r_j n × F_t on j
+    const V3 roll = Rolling ? law.rolling_torque(V3(b.w[0][k], b.w[1][k], b.w[2][k]), fn, reff) : V3::Zero();
+    for (int c = 0; c < 3; ++c) b.f[c][k] = f[c], b.t[c][k] = t[c], b.roll[c][k] = roll[c];
+    b.ov[k] = delta / (2.0f * std::min(ri, rj > 0.f ? rj : ri));
+  }
+}
+
+// Built for AVX2 as well as the baseline; the loader picks the clone the processor runs (the same IEEE results:
+// no FMA contraction in either).
+__attribute__((target_clones("avx2", "default"))) void compute_contacts(Batch& b, const physics::HertzMindlin& law,
+                                                                       float dt, bool rolling) {
+  if (rolling) contact_lanes<true>(b, law, dt);
+  else contact_lanes<false>(b, law, dt);
+}
 
 std::string seconds(double t) {
   std::ostringstream s;
@@ -57,6 +133,7 @@ class Sediment {
       : o_(o), law_(o.contact), box_(box), floor_z_(floor_z), n_(diameters.size()) {
     len_[0] = box.hi.x() - box.lo.x();
     len_[1] = box.hi.y() - box.lo.y();
+    for (int c = 0; c < 9; ++c) shift_[c][0] = (c % 3 - 1) * len_[0], shift_[c][1] = (c / 3 - 1) * len_[1];
     periodic_ = box.periodic[0] && box.periodic[1];
     if (box.periodic[0] != box.periodic[1]) throw Error("dem: x and y must be both periodic or both walls");
     const auto& c = o.contact;
@@ -77,6 +154,7 @@ class Sediment {
     if (!(dt_ > 0.0)) throw UsageError("dem: time step must be positive");
     dtf_ = float(dt_);
     skin_ = o.skin > 0.0 ? o.skin : 0.3 * d_min;
+    near_skin_ = 0.1 * skin_;
     for (double r : floor.radius) d_max = std::max(d_max, 2.0 * r);
     cell_ = d_max + skin_;
     if (periodic_ && (len_[0] < 3 * cell_ || len_[1] < 3 * cell_))
@@ -111,7 +189,6 @@ class Sediment {
     pos_.resize(total);
     vel_.assign(total, Vel{{0, 0, 0}, {0, 0, 0}});
     frc_.assign(total, Frc{{0, 0, 0}, {0, 0, 0}});
-    wall_.assign(n_, {0.f, 0.f, 0.f});
     for (std::size_t k = 0; k < n_; ++k) {
       const std::size_t i = perm_[k];
       const double r = 0.5 * diameters[i];
@@ -125,6 +202,7 @@ class Sediment {
       pos_[n_ + k] = Pos{x.x(), x.y(), x.z(), float(floor.radius[k]), 0.f};
     }
     wall_z_ = floor_z;
+    weight_per_r3_ = density * o.gravity * 4.0 / 3.0 * std::numbers::pi;
     z_guard_[0] = floor_z - 10.0 * cell_;
     z_guard_[1] = z_lo + 10.0 * (height + cell_) + 0.01;  // a thrown fine may fly high; a blown-up run flies further
     for (const Pos& p : pos_) z_guard_[0] = std::min(z_guard_[0], p.z - 10.0 * cell_);
@@ -137,7 +215,7 @@ class Sediment {
     build();
     forces();
     const double ke0 = kinetic_energy();
-    double moved = 0.0;
+    double moved = 0.0, near_moved = 0.0;  // largest displacement since the last list / near-list build
     const std::int64_t every = std::max<std::int64_t>(1, o_.history_every);
     const std::int64_t limit = o_.steps > 0 ? o_.steps : o_.max_steps;
     record(out, 0, ke0);
@@ -148,25 +226,32 @@ class Sediment {
       // Velocity Verlet (kick, drift, forces, kick) as LIGGGHTS' nve/sphere; the closing half-kick of a step is
       // fused with the opening one of the next unless the velocities are needed (samples, the end).
       float vmax2 = 0.f;
+      const float weight = float(weight_per_r3_);
       const float kick = float(synced ? 0.5 * dt_ : dt_);
       for (std::size_t i = 0; i < n_; ++i) {
         Pos& p = pos_[i];
         Vel& v = vel_[i];
-        const Frc& f = frc_[i];
+        Frc& f = frc_[i];
         const float im = kick * p.inv_m, ii = 2.5f * im / (p.r * p.r);
         for (int k = 0; k < 3; ++k) {
           v.v[k] += f.f[k] * im;
           v.w[k] += f.t[k] * ii;
         }
+        f = Frc{{0.f, 0.f, -weight * p.r * p.r * p.r}, {0.f, 0.f, 0.f}};  // the next step's forces start at m g
         p.x += dt_ * v.v[0];
         p.y += dt_ * v.v[1];
         p.z += dt_ * v.v[2];
         vmax2 = std::max(vmax2, v.v[0] * v.v[0] + v.v[1] * v.v[1] + v.v[2] * v.v[2]);
       }
+      weighed_ = true;
       moved += std::sqrt(double(vmax2)) * dt_;
+      near_moved += std::sqrt(double(vmax2)) * dt_;
       if (2.0 * moved > skin_) {
         build();
-        moved = 0.0;
+        moved = near_moved = 0.0;
+      } else if (2.0 * near_moved > near_skin_) {
+        build_near();
+        near_moved = 0.0;
       }
       forces();
       synced = false;
@@ -332,7 +417,19 @@ class Sediment {
     for (std::size_t k = 0; k < n_; ++k) rank_[inv_[k]] = std::uint32_t(k);
     permute(pos_);
     permute(vel_);
-    permute(wall_);
+    // The particles that may touch the plane before the next build, with their springs carried over.
+    {
+      std::vector<std::array<float, 3>> old(walls_.empty() ? 0 : n_, {0.f, 0.f, 0.f});
+      for (const WallPair& w : walls_) old[w.i] = {w.s[0], w.s[1], w.s[2]};
+      walls_.clear();
+      for (std::size_t k = 0; k < n_; ++k)
+        if (pos_[k].z - wall_z_ < double(pos_[k].r) + skin_) {
+          WallPair w{std::uint32_t(k), {0.f, 0.f, 0.f}};
+          if (!old.empty()) std::copy(old[inv_[k]].begin(), old[inv_[k]].end(), w.s);
+          walls_.push_back(w);
+        }
+      max_walls_ = std::max(max_walls_, walls_.capacity());
+    }
     {
       std::vector<std::uint32_t> p(n_);
       for (std::size_t k = 0; k < n_; ++k) p[k] = perm_[inv_[k]];
@@ -410,114 +507,180 @@ class Sediment {
     old_entries_.shrink_to_fit();
     inv_ = {};
     rank_ = {};
+    old_offset_ = {};
+    cell_of_ = {};
+    order_ = {};
+    cell_start_ = {};
+    scratch_ = {};
+    weighed_ = false;
+    build_near();
   }
 
-  // Contact force between i (moving) and a body at relative position d (from i to it), of radius rj (0: the plane),
-  // velocity vj, angular velocity wj, inverse mass imj; spring s. Adds to fi/ti and returns the reaction.
-  // Contact force between i (moving) and a body in direction n (unit, from i to it) at overlap delta: a sphere
-  // of radius rj, velocity/spin vj, inverse mass imj, or the plane (rj = 0). Spring s is updated. Forces in float.
-  template <bool Plane>
-  inline void contact(const Pos& pi, const Vel& vi, Frc& fi, float nx, float ny, float nz, float delta, float rj,
-                      const Vel* vj, float imj, float* s, Frc* fj) {
-    using V3 = Eigen::Vector3f;
-    const float ri = pi.r;
-    const V3 n(nx, ny, nz);
-    const V3 wi(vi.w[0], vi.w[1], vi.w[2]);
-    const V3 wj = Plane ? V3::Zero() : V3(vj->w[0], vj->w[1], vj->w[2]);
-    const V3 vj3 = Plane ? V3::Zero() : V3(vj->v[0], vj->v[1], vj->v[2]);
-    // Velocity of i's contact point relative to j's: v_i − v_j + (r_i ω_i + r_j ω_j) × n.
-    const V3 vrel = V3(vi.v[0], vi.v[1], vi.v[2]) - vj3 + (ri * wi + rj * wj).cross(n);
-    const float vn = vrel.dot(n);  // > 0: approaching
-    const V3 vt = vrel - vn * n;
-    // R* = r_i r_j/(r_i + r_j), m* = 1/(1/m_i + 1/m_j), with one division for both.
-    const float rsum = ri + rj, imsum = pi.inv_m + imj;
-    const float q = 1.0f / (Plane ? imsum : rsum * imsum);
-    const float reff = Plane ? ri : ri * rj * imsum * q;
-    const float meff = Plane ? q : rsum * q;
-    const auto k = law_.stiffness<float>(delta, reff, meff);
-    const float fn = physics::HertzMindlin::normal_force(k, delta, vn);
-    // Tangential spring: rotated into the current tangent plane keeping its length (LIGGGHTS), then + v_t dt.
-    V3 spring(s[0], s[1], s[2]);
-    const float sn = spring.dot(n);
-    if (sn != 0.0f) {
-      const float before = spring.squaredNorm();
-      spring -= sn * n;
-      const float after = spring.squaredNorm();
-      // Rescale to the old length; for the usual tiny rotation per step, to first order (no square root).
-      if (after > 0.0f)
-        spring *= sn * sn < 1e-4f * after ? 1.0f + 0.5f * sn * sn / after : std::sqrt(before / after);
-    }
-    spring += vt * dtf_;
-    const V3 ft = law_.tangential_force(spring, vt, k, fn);
-    s[0] = spring.x(), s[1] = spring.y(), s[2] = spring.z();
-    const V3 f = -fn * n + ft;
-    const V3 t = n.cross(ft);  // torque per unit lever arm: r_i n × F_t on i, r_j n × F_t on j
-    const V3 roll = rolling_ ? law_.rolling_torque(V3(wi - wj), fn, reff) : V3::Zero();
-    fi.f[0] += f.x(), fi.f[1] += f.y(), fi.f[2] += f.z();
-    fi.t[0] += ri * t.x() + roll.x(), fi.t[1] += ri * t.y() + roll.y(), fi.t[2] += ri * t.z() + roll.z();
-    if constexpr (!Plane) {
-      fj->f[0] -= f.x(), fj->f[1] -= f.y(), fj->f[2] -= f.z();
-      fj->t[0] += rj * t.x() - roll.x(), fj->t[1] += rj * t.y() - roll.y(), fj->t[2] += rj * t.z() - roll.z();
-    }
-  }
-
-  void forces() {
-    for (auto& f : frc_) f = Frc{{0, 0, 0}, {0, 0, 0}};
-    const double shift[9][2] = {{-len_[0], -len_[1]}, {0, -len_[1]}, {len_[0], -len_[1]},
-                                {-len_[0], 0},        {0, 0},        {len_[0], 0},
-                                {-len_[0], len_[1]},  {0, len_[1]},  {len_[0], len_[1]}};
-    double worst = 0.0;
-    const double g = o_.gravity;
+  // The near list: the entries of the Verlet list whose gap is below near_skin_, by index. The force loop visits
+  // only these; it is rebuilt from the Verlet list (cheaply: no cells) whenever the particles may have closed a
+  // gap of near_skin_. A pair that leaves it cannot be touching, so its spring is cleared.
+  void build_near() {
+    near_offset_.resize(n_ + 1);
+    near_.clear();
     for (std::size_t i = 0; i < n_; ++i) {
+      near_offset_[i] = std::uint32_t(near_.size());
       const Pos& pi = pos_[i];
-      const Vel& vi = vel_[i];
-      Frc& fi = frc_[i];
-      fi.f[2] -= float(g / double(pi.inv_m));
       for (std::uint32_t q = offset_[i]; q < offset_[i + 1]; ++q) {
         Entry& e = entries_[q];
-        const std::uint32_t j = e.j & index_mask;
-        const Pos& pj = pos_[j];
-        const double* sh = shift[e.j >> 28];
+        const Pos& pj = pos_[e.j & index_mask];
+        const double* sh = shift_[e.j >> 28];
         const double dx = pj.x + sh[0] - pi.x, dy = pj.y + sh[1] - pi.y, dz = pj.z - pi.z;
-        const double d2 = dx * dx + dy * dy + dz * dz;
-        const double rs = double(pi.r) + double(pj.r);
-        if (d2 >= rs * rs) {
+        const double reach = double(pi.r) + double(pj.r) + near_skin_;
+        if (dx * dx + dy * dy + dz * dz < reach * reach) {
+          // A spring is nonzero only for a pair that touched at the last step (it is cleared when they part).
+          const bool spring = e.s[0] != 0.f || e.s[1] != 0.f || e.s[2] != 0.f;
+          near_.push_back(Near{e.j | (spring ? touching_bit : 0u), q});
+        } else {
           e.s[0] = e.s[1] = e.s[2] = 0.f;
-          continue;
         }
-        const double dist = std::sqrt(d2), inv = 1.0 / dist;
-        const double delta = rs - dist;
-        const double dmin = 2.0 * std::min(pi.r, pj.r);
-        if (delta > worst * dmin) worst = delta / dmin;
-        contact<false>(pi, vi, fi, float(dx * inv), float(dy * inv), float(dz * inv), float(delta), pj.r, &vel_[j],
-                       pj.inv_m, e.s, &frc_[j]);
       }
-      // The plane z = wall_z (a bare plate, or the bottom under a substrate).
-      const double gap = pi.z - wall_z_;
-      if (gap < pi.r) {
-        const double delta = pi.r - gap;
-        worst = std::max(worst, delta / (2.0 * pi.r));
-        contact<true>(pi, vi, fi, 0.f, 0.f, -1.f, float(delta), 0.f, nullptr, 0.f, wall_[i].data(), nullptr);
-      } else {
-        wall_[i] = {0.f, 0.f, 0.f};
-      }
-      if (!periodic_) side_walls(i);
     }
-    max_overlap_ = std::max(max_overlap_, worst);
-    last_overlap_ = worst;
+    near_offset_[n_] = std::uint32_t(near_.size());
+    max_near_ = std::max(max_near_, near_.capacity());
   }
 
-  // Vertical walls of a non-periodic box: frictionless Hertz planes (no spring history kept for them).
-  void side_walls(std::size_t i) {
-    const Pos& p = pos_[i];
-    const double d[4] = {p.x - box_.lo.x(), box_.hi.x() - p.x, p.y - box_.lo.y(), box_.hi.y() - p.y};
-    const double n[4][3] = {{-1, 0, 0}, {1, 0, 0}, {0, -1, 0}, {0, 1, 0}};
-    for (int k = 0; k < 4; ++k) {
-      if (d[k] >= p.r) continue;
-      float s[3] = {0.f, 0.f, 0.f};
-      contact<true>(p, vel_[i], frc_[i], float(n[k][0]), float(n[k][1]), float(n[k][2]), float(p.r - d[k]), 0.f,
-                    nullptr, 0.f, s, nullptr);
+  // The force loop, in batches of contacts. A first pass walks the near list: for each pair it computes the branch
+  // vector in double and appends the pair with both bodies' state in structure-of-arrays form, advancing the batch
+  // count only if the spheres overlap (no branch on the outcome). The contact law then runs over the batch in SIMD
+  // lanes (compute_contacts), and a last pass adds forces and torques to both bodies and stores the springs. A plane
+  // wall is a partner of infinite radius and mass (r_j = 0, 1/m_j = 0 here) at distance `gap` along its normal.
+
+  void forces() {
+    const float weight = float(weight_per_r3_);
+    if (!weighed_)  // the integrator sets each particle's force to its weight as it goes; a list build reorders them
+      for (std::size_t i = 0; i < frc_.size(); ++i)
+        frc_[i] = Frc{{0.f, 0.f, i < n_ ? -weight * pos_[i].r * pos_[i].r * pos_[i].r : 0.f}, {0.f, 0.f, 0.f}};
+    weighed_ = false;
+    std::fill(frc_.begin() + std::ptrdiff_t(n_), frc_.end(), Frc{{0, 0, 0}, {0, 0, 0}});  // the fixed floor's reactions
+    Batch& b = *batch_;
+    b.n = 0;
+    Near* near = near_.data();
+    const Pos* pos = pos_.data();
+    for (std::size_t i = 0; i < n_; ++i) {
+      const Pos& pi = pos[i];
+      const double xi = pi.x, yi = pi.y, zi = pi.z, ri = pi.r;
+      const std::uint32_t end = near_offset_[i + 1];
+      int k = b.n;
+      for (std::uint32_t m = near_offset_[i]; m < end; ++m) {
+        if (k == Batch::capacity) {
+          b.n = k;
+          flush();
+          k = 0;
+        }
+        Near& nm = near[m];
+        const Pos& pj = pos[nm.j & index_mask];
+        const double* sh = shift_[nm.j >> 28];
+        const double dx = pj.x + sh[0] - xi, dy = pj.y + sh[1] - yi, dz = pj.z - zi;
+        const double rs = ri + double(pj.r);
+        const double h = rs * rs - (dx * dx + dy * dy + dz * dz);  // > 0: overlap δ = h / (r_i + r_j + |d|)
+        b.i[k] = std::uint32_t(i), b.q[k] = m;
+        b.dx[k] = float(dx), b.dy[k] = float(dy), b.dz[k] = float(dz), b.h[k] = float(h);
+        const bool touching = h > 0.0;
+        k += touching;
+        // A contact that ended loses its spring: a rare event, so one well-predicted branch.
+        if (int((nm.j >> 27) & 1u) > int(touching)) [[unlikely]] {
+          float* spring = entries_[nm.q].s;
+          spring[0] = spring[1] = spring[2] = 0.f;
+          nm.j &= ~touching_bit;
+        }
+      }
+      b.n = k;
+      if (!periodic_) {  // vertical walls of a non-periodic box: no spring history kept for them
+        const double d[4] = {pi.x - box_.lo.x(), box_.hi.x() - pi.x, pi.y - box_.lo.y(), box_.hi.y() - pi.y};
+        const float none[3] = {0.f, 0.f, 0.f};
+        for (int w = 0; w < 4; ++w)
+          if (d[w] < pi.r) wall(i, w / 2, w % 2 ? 1.0 : -1.0, d[w], side_wall, none);
+      }
     }
+    // The plane z = wall_z (a bare plate, or the bottom under a substrate).
+    for (std::size_t w = 0; w < walls_.size(); ++w) {
+      WallPair& c = walls_[w];
+      const double gap = pos[c.i].z - wall_z_;
+      if (gap < pos[c.i].r) wall(c.i, 2, -1.0, gap, wall_code | std::uint32_t(w), c.s);
+      else c.s[0] = c.s[1] = c.s[2] = 0.f;
+    }
+    flush();
+    max_overlap_ = std::max(max_overlap_, worst_);
+    last_overlap_ = worst_;
+    worst_ = 0.0;
+  }
+
+  // A wall contact of i: normal along axis `axis` with sign `sign` (towards the wall), centre-to-wall gap `gap`.
+  void wall(std::size_t i, int axis, double sign, double gap, std::uint32_t kind, const float* spring) {
+    Batch& b = *batch_;
+    if (b.n == Batch::capacity) flush();
+    const Pos& p = pos_[i];
+    const Vel& v = vel_[i];
+    const double r = p.r, dist = std::max(gap, 0.01 * r);  // a centre past the wall keeps the normal
+    const int k = b.n++;
+    b.i[k] = std::uint32_t(i), b.q[k] = kind;
+    float* d[3] = {b.dx, b.dy, b.dz};
+    for (int c = 0; c < 3; ++c) d[c][k] = c == axis ? float(sign * dist) : 0.f;
+    b.h[k] = float((r - gap) * (r + dist));  // so that h / (r + |d|) = r − gap
+    b.ri[k] = p.r, b.rj[k] = 0.f, b.imi[k] = p.inv_m, b.imj[k] = 0.f;
+    b.sx[k] = spring[0], b.sy[k] = spring[1], b.sz[k] = spring[2];
+    for (int c = 0; c < 3; ++c) b.v[c][k] = v.v[c], b.o[c][k] = p.r * v.w[c], b.w[c][k] = v.w[c];
+  }
+
+  void flush() {
+    gather();
+    compute_contacts(*batch_, law_, dtf_, rolling_);
+    scatter();
+    batch_->n = 0;
+  }
+
+  // Both bodies' state for the pair contacts of the batch (wall contacts are filled in by wall()).
+  void gather() {
+    Batch& b = *batch_;
+    const Pos* pos = pos_.data();
+    const Vel* vel = vel_.data();
+    for (int k = 0; k < b.n; ++k) {
+      const std::uint32_t m = b.q[k];
+      if (m & wall_code) [[unlikely]] continue;
+      const Entry& e = entries_[near_[m].q];
+      const std::uint32_t i = b.i[k], j = near_[m].j & index_mask;
+      const Pos &pi = pos[i], &pj = pos[j];
+      const Vel &vi = vel[i], &vj = vel[j];
+      b.ri[k] = pi.r, b.rj[k] = pj.r, b.imi[k] = pi.inv_m, b.imj[k] = pj.inv_m;
+      b.sx[k] = e.s[0], b.sy[k] = e.s[1], b.sz[k] = e.s[2];
+      for (int c = 0; c < 3; ++c) {
+        b.v[c][k] = vi.v[c] - vj.v[c];
+        b.o[c][k] = pi.r * vi.w[c] + pj.r * vj.w[c];
+        b.w[c][k] = vi.w[c] - vj.w[c];
+      }
+    }
+  }
+
+  void scatter() {
+    const Batch& b = *batch_;
+    float worst = float(worst_);
+    for (int k = 0; k < b.n; ++k) {
+      const std::uint32_t i = b.i[k], q = b.q[k];
+      Frc& fi = frc_[i];
+      const float ri = b.ri[k], rj = b.rj[k];
+      const float rx = b.roll[0][k], ry = b.roll[1][k], rz = b.roll[2][k];
+      fi.f[0] += b.f[0][k], fi.f[1] += b.f[1][k], fi.f[2] += b.f[2][k];
+      fi.t[0] += ri * b.t[0][k] + rx, fi.t[1] += ri * b.t[1][k] + ry, fi.t[2] += ri * b.t[2][k] + rz;
+      float* s = side_spring_;
+      if (!(q & wall_code)) [[likely]] {
+        Near& nm = near_[q];
+        nm.j |= touching_bit;
+        Frc& fj = frc_[nm.j & index_mask];
+        fj.f[0] -= b.f[0][k], fj.f[1] -= b.f[1][k], fj.f[2] -= b.f[2][k];
+        fj.t[0] += rj * b.t[0][k] - rx, fj.t[1] += rj * b.t[1][k] - ry, fj.t[2] += rj * b.t[2][k] - rz;
+        s = entries_[nm.q].s;
+      } else if (q != side_wall) {
+        s = walls_[q & ~wall_code].s;
+      }
+      s[0] = b.sx[k], s[1] = b.sy[k], s[2] = b.sz[k];
+      worst = std::max(worst, b.ov[k]);
+    }
+    worst_ = worst;
   }
 
   void half_kick() {
@@ -571,10 +734,10 @@ class Sediment {
 
   std::size_t bytes() const {
     return pos_.capacity() * sizeof(Pos) + vel_.capacity() * sizeof(Vel) + frc_.capacity() * sizeof(Frc) +
-           wall_.capacity() * sizeof(wall_[0]) + (offset_.capacity() + old_offset_.capacity()) * 4 +
-           (cell_of_.capacity() + order_.capacity() + perm_.capacity()) * 4 + cell_start_.capacity() * 4 +
-           scratch_.capacity() * 4 +
-           max_entries_ * sizeof(Entry);  // one neighbour list between builds (two only while building)
+           max_walls_ * sizeof(WallPair) + offset_.capacity() * 4 + perm_.capacity() * 4 +
+           max_entries_ * sizeof(Entry) +  // one neighbour list between builds (two only while building)
+           max_near_ * sizeof(Near) + near_offset_.capacity() * 4;
+
   }
 
   const DemOptions& o_;
@@ -596,10 +759,21 @@ class Sediment {
   std::vector<Pos> pos_;
   std::vector<Vel> vel_;
   std::vector<Frc> frc_;
-  std::vector<std::array<float, 3>> wall_;
+  std::vector<WallPair> walls_;
+  std::size_t max_walls_ = 0;
   std::vector<std::uint32_t> offset_, old_offset_, cell_of_, order_, cell_start_, scratch_;
   std::vector<Entry> entries_, old_entries_;
   std::size_t max_entries_ = 0;
+  std::unique_ptr<Batch> batch_ = std::make_unique<Batch>();
+  double shift_[9][2];  // periodic image offsets by image code
+  double worst_ = 0.0;
+  double weight_per_r3_ = 0.0;
+  double near_skin_ = 0.0;  // m
+  bool weighed_ = false;    // frc_ holds the weights (m g = ρ g 4/3 π r³ along −z) of the current order
+  std::vector<Near> near_;
+  std::vector<std::uint32_t> near_offset_;
+  std::size_t max_near_ = 0;  // ρ g 4π/3: a moving sphere's weight is this × r³
+  float side_spring_[3] = {0.f, 0.f, 0.f};  // side walls keep no spring
 };
 
 }  // namespace
@@ -607,7 +781,7 @@ class Sediment {
 DemOutcome sediment(const Particles& floor, const io::Box& box, double floor_z, const std::vector<double>& diameters,
                     double density, const DemOptions& options, std::uint64_t seed) {
   if (diameters.empty()) return {};
-  if (floor.size() + diameters.size() >= (1u << 28)) throw Error("dem: too many particles (2^28)");
+  if (floor.size() + diameters.size() >= (1u << 27)) throw Error("dem: too many particles (2^27)");
   Sediment s(floor, box, floor_z, diameters, density, options, seed);
   return s.run();
 }

@@ -1,6 +1,7 @@
 // Hertz–Mindlin contact law against closed forms: Hertz force, restitution of a head-on collision, the Coulomb
 // cone, the CDT rolling torque, the Rayleigh time.
 #include "physics/contact_hertz_mindlin.hpp"
+#include "core/triple.hpp"
 
 #include <gtest/gtest.h>
 
@@ -108,4 +109,23 @@ TEST(HertzMindlin, rayleigh_time_closed_form) {
   EXPECT_NEAR(rayleigh_time(8e-6, rho, E, nu), M_PI * 8e-6 * std::sqrt(rho / G) / (0.1631 * nu + 0.8766), 1e-20);
   // The LIGGGHTS scene's 1e-7 s step is below 0.3 Rayleigh times of its smallest (8 um) sphere.
   EXPECT_LT(1e-7, 0.3 * rayleigh_time(8e-6, rho, E, nu));
+}
+
+TEST(HertzMindlin, projected_spring_lies_in_the_tangent_plane_with_its_length) {
+  // LIGGGHTS' history rotation: ξ ← (ξ − (ξ·n) n) |ξ| / |ξ − (ξ·n) n|, in double (Eigen) and in float lanes (Triple).
+  const Eigen::Vector3d n = Eigen::Vector3d(0.1, -0.2, 1.0).normalized();
+  Eigen::Vector3d s(2e-9, 1e-9, 5e-10);
+  const double length = s.norm();
+  HertzMindlin::project_spring(s, n);
+  EXPECT_NEAR(s.dot(n), 0.0, 1e-24);
+  EXPECT_NEAR(s.norm(), length, 1e-15 * length);
+  lpbf::Triple<float> sf(2e-9f, 1e-9f, 5e-10f);
+  HertzMindlin::project_spring(sf, lpbf::Triple<float>(float(n.x()), float(n.y()), float(n.z())));
+  EXPECT_NEAR(sf.x(), s.x(), 1e-6 * length);
+  EXPECT_NEAR(sf.y(), s.y(), 1e-6 * length);
+  EXPECT_NEAR(sf.z(), s.z(), 1e-6 * length);
+  // A zero spring stays zero (no 0/0).
+  Eigen::Vector3d zero = Eigen::Vector3d::Zero();
+  HertzMindlin::project_spring(zero, n);
+  EXPECT_EQ(zero.norm(), 0.0);
 }
