@@ -4,6 +4,14 @@
 #pragma once
 #include <cmath>
 
+// Forces inlining of the small functions a vectorised loop calls: GCC's unit-growth limit can otherwise leave a
+// call in the loop, and a loop with a call does not vectorise.
+#if defined(__GNUC__)
+#define LPBF_INLINE [[gnu::always_inline]] inline
+#else
+#define LPBF_INLINE inline
+#endif
+
 namespace lpbf {
 
 template <class T>

@@ -25,6 +25,8 @@
 #include <cmath>
 #include <limits>
 
+#include "core/triple.hpp"  // LPBF_INLINE
+
 namespace lpbf::physics {
 
 struct ContactParameters {
@@ -65,20 +67,20 @@ class HertzMindlin {
 
   // T = float is enough for the DEM's forces (all magnitudes well inside its range); tests use double.
   template <class T = double>
-  ContactStiffnessT<T> stiffness(T overlap, T r_eff, T m_eff) const {
+  LPBF_INLINE ContactStiffnessT<T> stiffness(T overlap, T r_eff, T m_eff) const {
     const T a = std::sqrt(r_eff * overlap), am = std::sqrt(a * m_eff);
     return {T(4.0 / 3.0 * e_star_) * a, T(cn_) * am, T(8.0 * g_star_) * a, T(ct_) * am};
   }
   // Normal force (positive: repulsive) for overlap δ > 0 and overlap rate δ̇ (> 0: approaching). Not clipped at
   // zero (as LIGGGHTS), so the rebound velocity is the target e exactly.
   template <class T>
-  static T normal_force(const ContactStiffnessT<T>& k, T overlap, T overlap_rate) {
+  LPBF_INLINE static T normal_force(const ContactStiffnessT<T>& k, T overlap, T overlap_rate) {
     return k.kn * overlap + k.gamma_n * overlap_rate;
   }
   // The tangential spring ξ carried into the current tangent plane (normal n, unit), keeping its length, as
   // LIGGGHTS does each step before adding v_t Δt.
   template <class V, class T = typename V::Scalar>
-  static void project_spring(V& spring, const V& n) {
+  LPBF_INLINE static void project_spring(V& spring, const V& n) {
     const T before = spring.squaredNorm();
     spring -= spring.dot(n) * n;
     const T after = spring.squaredNorm();
@@ -89,7 +91,7 @@ class HertzMindlin {
   // tangent plane), capped at μ max(F_n, 0); on sliding ξ is reset so the spring matches the capped force.
   // Branch-free (both outcomes computed, one selected), so a loop over contacts runs in SIMD lanes.
   template <class V, class T>
-  V tangential_force(V& spring, const V& v_t, const ContactStiffnessT<T>& k, T normal_force) const {
+  LPBF_INLINE V tangential_force(V& spring, const V& v_t, const ContactStiffnessT<T>& k, T normal_force) const {
     const V trial = -k.kt * spring - k.gamma_t * v_t;
     const T cap = T(friction_) * std::max(normal_force, T(0));
     const T f2 = trial.squaredNorm();
@@ -103,7 +105,7 @@ class HertzMindlin {
   }
   // CDT rolling-resistance torque on i for the relative angular velocity ω_i − ω_j (zero when it is zero).
   template <class V, class T>
-  V rolling_torque(const V& omega_rel, T normal_force, T r_eff) const {
+  LPBF_INLINE V rolling_torque(const V& omega_rel, T normal_force, T r_eff) const {
     const T w = std::max(omega_rel.norm(), std::numeric_limits<T>::min());
     return V(T(-rolling_) * r_eff * std::max(normal_force, T(0)) / w * omega_rel);
   }
