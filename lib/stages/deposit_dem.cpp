@@ -70,9 +70,9 @@ struct Batch {
   alignas(64) float v[3][capacity];  // v_i − v_j
   alignas(64) float o[3][capacity];  // r_i ω_i + r_j ω_j
   alignas(64) float w[3][capacity];  // ω_i − ω_j
-  // Outputs: force on i, n × F_t (torque per lever arm), rolling torque on i, overlap / smaller diameter.
+  // Outputs: force on i, n × F_t (torque per lever arm), rolling torque on i, overlap.
   alignas(64) float f[3][capacity], t[3][capacity], roll[3][capacity];
-  alignas(64) float ov[capacity];
+  alignas(64) float delta[capacity];
 };
 
 // The contact law over a batch, one contact per SIMD lane: no branches (selects only), no aliasing.
@@ -107,7 +107,7 @@ template <bool Rolling>
     const V3 t = nrm.cross(ft);  // torque per unit lever arm: r_i n × F_t on i, r_j n × F_t on j
     const V3 roll = Rolling ? law.rolling_torque(V3(b.w[0][k], b.w[1][k], b.w[2][k]), fn, reff) : V3::Zero();
     for (int c = 0; c < 3; ++c) b.f[c][k] = f[c], b.t[c][k] = t[c], b.roll[c][k] = roll[c];
-    b.ov[k] = delta / (2.0f * std::min(ri, rj > 0.f ? rj : ri));
+    b.delta[k] = delta;
   }
 }
 
@@ -502,6 +502,7 @@ class Sediment {
       }
     }
     offset_[n_] = std::uint32_t(entries_.size());
+    fit(entries_);
     max_entries_ = std::max(max_entries_, entries_.capacity());
     old_entries_.clear();  // only needed while building: free it so one list is alive between builds
     old_entries_.shrink_to_fit();
@@ -541,6 +542,7 @@ class Sediment {
       }
     }
     near_offset_[n_] = std::uint32_t(near_.size());
+    fit(near_);
     max_near_ = std::max(max_near_, near_.capacity());
   }
 
@@ -651,7 +653,7 @@ class Sediment {
       for (int c = 0; c < 3; ++c) {
         b.v[c][k] = vi.v[c] - vj.v[c];
         b.o[c][k] = pi.r * vi.w[c] + pj.r * vj.w[c];
-        b.w[c][k] = vi.w[c] - vj.w[c];
+        if (rolling_) b.w[c][k] = vi.w[c] - vj.w[c];
       }
     }
   }
@@ -678,7 +680,8 @@ class Sediment {
         s = walls_[q & ~wall_code].s;
       }
       s[0] = b.sx[k], s[1] = b.sy[k], s[2] = b.sz[k];
-      worst = std::max(worst, b.ov[k]);
+      const float dmin = 2.0f * std::min(ri, rj > 0.f ? rj : ri);
+      if (b.delta[k] > worst * dmin) [[unlikely]] worst = b.delta[k] / dmin;
     }
     worst_ = worst;
   }
@@ -694,6 +697,12 @@ class Sediment {
         v.w[k] += f.t[k] * ii;
       }
     }
+  }
+
+  // Lists live between builds at (nearly) their size: a vector that grew by doubling gives its slack back.
+  template <class T>
+  static void fit(std::vector<T>& v) {
+    if (v.capacity() > v.size() + v.size() / 32 + 64) v.shrink_to_fit();
   }
 
   template <class T>
@@ -766,13 +775,13 @@ class Sediment {
   std::size_t max_entries_ = 0;
   std::unique_ptr<Batch> batch_ = std::make_unique<Batch>();
   double shift_[9][2];  // periodic image offsets by image code
-  double worst_ = 0.0;
-  double weight_per_r3_ = 0.0;
-  double near_skin_ = 0.0;  // m
-  bool weighed_ = false;    // frc_ holds the weights (m g = ρ g 4/3 π r³ along −z) of the current order
+  double worst_ = 0.0;  // largest overlap / smaller diameter of this step so far
+  double weight_per_r3_ = 0.0;  // ρ g 4π/3: a moving sphere's weight is this × r³
+  double near_skin_ = 0.0;     // m, of the near list (a tenth of the Verlet skin)
+  bool weighed_ = false;       // frc_ holds the weights (m g = ρ g 4/3 π r³ along −z) of the current order
   std::vector<Near> near_;
   std::vector<std::uint32_t> near_offset_;
-  std::size_t max_near_ = 0;  // ρ g 4π/3: a moving sphere's weight is this × r³
+  std::size_t max_near_ = 0;
   float side_spring_[3] = {0.f, 0.f, 0.f};  // side walls keep no spring
 };
 
