@@ -9,6 +9,8 @@
 # usage: bench/liggghts_deposit.sh [--reuse-liggghts DIR] [N] [STEPS]
 #   --reuse-liggghts DIR: take LIGGGHTS' final.dump and walltime.txt ("start end" epoch seconds) from DIR
 #   instead of running it again (a 150,000-step run takes 7-11 minutes here).
+# LPBF_BENCH_OUT=DIR keeps both beds' packing profiles, lpbf's report and (when LIGGGHTS ran) LIGGGHTS' run in DIR;
+# bench/liggghts_compare.py turns them into the tables of docs/benchmarks/deposit/.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(dirname "$here")
@@ -47,6 +49,10 @@ cp "$work/lpbf.json" "${LPBF_BENCH_REPORT:-/dev/null}" 2>/dev/null || true
 if [ -n "${LPBF_BENCH_OUT:-}" ]; then  # keep both beds' packing profiles (2 um slices) and the lpbf report
   mkdir -p "$LPBF_BENCH_OUT"
   cp "$work/lpbf.json" "$LPBF_BENCH_OUT/lpbf.json"
+  if [ -z "$reuse" ]; then  # LIGGGHTS' run, reusable with --reuse-liggghts
+    mkdir -p "$LPBF_BENCH_OUT/liggghts-run"
+    cp "$work/final.dump" "$work/walltime.txt" "$work/liggghts.out" "$LPBF_BENCH_OUT/liggghts-run/"
+  fi
   /usr/bin/python3 "$here/packing.py" "$lig_dump" 0 0.3e-3 --area 1e-3,1e-3 --profile 2e-6 > "$LPBF_BENCH_OUT/liggghts_profile.csv"
   /usr/bin/python3 "$here/packing.py" "$work/lpbf.vtkhdf" 0 0.3e-3 --area 1e-3,1e-3 --profile 2e-6 > "$LPBF_BENCH_OUT/lpbf_profile.csv"
 fi

@@ -2,16 +2,20 @@
 // resistance (physics/contact_hertz_mindlin.hpp — the same law as LIGGGHTS' "hertz tangential history"), velocity
 // Verlet as LIGGGHTS' nve/sphere, a half Verlet list with skin on a linked-cell grid (Allen & Tildesley ch. 5) that
 // carries the tangential-spring history from one list to the next, periodic x/y by image codes stored per entry.
+// Inside the Verlet list a near list (the pairs within a tenth of the skin, rebuilt from it without cells when the
+// particles may have closed that gap) is all the force loop visits; the force loop runs in batches: a branch-free
+// detection pass, a gather, the contact law in SIMD lanes (AVX2 clone where the processor has it), a scatter.
 //
 // State per particle (the figure the report gives is measured from the allocated arrays):
-//   position double[3] + radius, 1/m float          32 B
-//   velocity, angular velocity float[3] × 2          24 B
-//   force, torque float[3] × 2                       24 B
-//   wall tangential spring float[3]                  12 B
-//   list offset, cell index, cell order uint32 × 3   12 B
-//   neighbour entries (j + image code, spring float[3]) 16 B × (neighbours within r_i + r_j + skin, half list)
-// ≈ 104 B + 16 B × ~5.5 ≈ 190 B. Positions and distances in double; contact forces in float (all magnitudes are
-// far inside float's range: overlaps 1e-10..1e-7 m, forces 1e-12..1e-6 N).
+//   position double[3] + radius, 1/m float                  32 B
+//   velocity, angular velocity float[3] × 2                  24 B
+//   force, torque float[3] × 2                               24 B
+//   original index, list offset, near-list offset uint32 × 3 12 B
+//   Verlet entries (j + image code, spring float[3])         16 B × ~5.5 (pairs within r_i + r_j + skin, half list)
+//   near entries (j + image code + touching flag, entry)      8 B × ~2.8
+//   wall pairs (index, spring) for particles near the plane  16 B × a few %
+// ≈ 92 B + 88 B + 22 B ≈ 190 B, plus one fixed 32 kB contact batch. Positions and distances in double; contact
+// forces in float (all magnitudes are far inside float's range: overlaps 1e-10..1e-7 m, forces 1e-12..1e-6 N).
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <bit>
