@@ -532,11 +532,8 @@ class Sediment {
       const Pos& pi = pos_[i];
       for (std::uint32_t q = offset_[i]; q < offset_[i + 1]; ++q) {
         Entry& e = entries_[q];
-        const Pos& pj = pos_[e.j & index_mask];
-        const double* sh = shift_[e.j >> 28];
-        const double dx = pj.x + sh[0] - pi.x, dy = pj.y + sh[1] - pi.y, dz = pj.z - pi.z;
-        const double reach = double(pi.r) + double(pj.r) + near_skin_;
-        if (dx * dx + dy * dy + dz * dz < reach * reach) {
+        double d[3];
+        if (reach_term(pi, e.j, near_skin_, d) > 0.0) {
           // A spring is nonzero only for a pair that touched at the last step (it is cleared when they part).
           const bool spring = e.s[0] != 0.f || e.s[1] != 0.f || e.s[2] != 0.f;
           near_.push_back(Near{e.j | (spring ? touching_bit : 0u), q});
@@ -569,7 +566,6 @@ class Sediment {
     const Pos* pos = pos_.data();
     for (std::size_t i = 0; i < n_; ++i) {
       const Pos& pi = pos[i];
-      const double xi = pi.x, yi = pi.y, zi = pi.z, ri = pi.r;
       const std::uint32_t end = near_offset_[i + 1];
       int k = b.n;
       for (std::uint32_t m = near_offset_[i]; m < end; ++m) {
@@ -579,13 +575,10 @@ class Sediment {
           k = 0;
         }
         Near& nm = near[m];
-        const Pos& pj = pos[nm.j & index_mask];
-        const double* sh = shift_[nm.j >> 28];
-        const double dx = pj.x + sh[0] - xi, dy = pj.y + sh[1] - yi, dz = pj.z - zi;
-        const double rs = ri + double(pj.r);
-        const double h = rs * rs - (dx * dx + dy * dy + dz * dz);  // > 0: overlap δ = h / (r_i + r_j + |d|)
+        double d[3];
+        const double h = reach_term(pi, nm.j, 0.0, d);  // > 0: overlap δ = h / (r_i + r_j + |d|)
         b.i[k] = std::uint32_t(i), b.q[k] = m;
-        b.dx[k] = float(dx), b.dy[k] = float(dy), b.dz[k] = float(dz), b.h[k] = float(h);
+        b.dx[k] = float(d[0]), b.dy[k] = float(d[1]), b.dz[k] = float(d[2]), b.h[k] = float(h);
         const bool touching = h > 0.0;
         k += touching;
         // A contact that ended loses its spring: a rare event, so one well-predicted branch.
@@ -701,6 +694,16 @@ class Sediment {
         v.w[k] += f.t[k] * ii;
       }
     }
+  }
+
+  // (r_i + r_j + extra)² − |d|² for the branch vector d from i to the image of j named by `code` (index | image
+  // << 28), which it stores: > 0 when the spheres, grown by `extra` together, overlap. Positions in double.
+  LPBF_INLINE double reach_term(const Pos& pi, std::uint32_t code, double extra, double d[3]) const {
+    const Pos& pj = pos_[code & index_mask];
+    const double* sh = shift_[code >> 28];
+    d[0] = pj.x + sh[0] - pi.x, d[1] = pj.y + sh[1] - pi.y, d[2] = pj.z - pi.z;
+    const double rs = double(pi.r) + double(pj.r) + extra;
+    return rs * rs - (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
   }
 
   // Lists live between builds at (nearly) their size: a vector that grew by doubling gives its slack back.
