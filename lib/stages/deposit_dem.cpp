@@ -16,12 +16,10 @@
 //   wall pairs (index, spring) for particles near the plane  16 B × a few %
 // ≈ 92 B + 88 B + 22 B ≈ 190 B, plus one fixed 32 kB contact batch. Positions and distances in double; contact
 // forces in float (all magnitudes are far inside float's range: overlaps 1e-10..1e-7 m, forces 1e-12..1e-6 N).
-#include <Eigen/Geometry>
 #include <algorithm>
-#include <bit>
 #include <cmath>
-#include <numbers>
 #include <memory>
+#include <numbers>
 #include <random>
 #include <sstream>
 
