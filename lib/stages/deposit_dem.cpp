@@ -445,7 +445,7 @@ class Sediment {
     old_entries_.swap(entries_);
     offset_.resize(n_ + 1);
     entries_.clear();
-    entries_.reserve(old_entries_.size() + old_entries_.size() / 8 + 16);
+    entries_.reserve(old_entries_.size() + old_entries_.size() / 64 + 64);  // within what fit() leaves alone
     const bool have_old = !old_offset_.empty();
     for (std::size_t i = 0; i < n_; ++i) {
       offset_[i] = std::uint32_t(entries_.size());
