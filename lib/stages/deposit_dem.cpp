@@ -60,11 +60,11 @@ struct WallPair {
 };
 constexpr std::uint32_t wall_code = 1u << 31, side_wall = 0xFFFFFFFFu;  // Batch::q of wall contacts
 
-// One batch of contacts in structure-of-arrays form (about 40 kB, so it stays in the L1/L2 cache).
+// One batch of contacts in structure-of-arrays form (32 kB, so it stays in the L1/L2 cache).
 struct Batch {
   static constexpr int capacity = 256;
   int n = 0;
-  std::uint32_t i[capacity], q[capacity];  // q: the pair's Verlet-list entry, or a wall code
+  std::uint32_t i[capacity], q[capacity];  // q: the pair's near-list index, or a wall code
   // Inputs: branch vector d (i to j), h = (r_i + r_j)² − |d|², both bodies' radius and inverse mass, the spring.
   alignas(64) float dx[capacity], dy[capacity], dz[capacity], h[capacity];
   alignas(64) float ri[capacity], rj[capacity], imi[capacity], imj[capacity];
@@ -228,24 +228,21 @@ class Sediment {
       // Velocity Verlet (kick, drift, forces, kick) as LIGGGHTS' nve/sphere; the closing half-kick of a step is
       // fused with the opening one of the next unless the velocities are needed (samples, the end).
       float vmax2 = 0.f;
-      const float weight = float(weight_per_r3_);
       const float kick = float(synced ? 0.5 * dt_ : dt_);
       for (std::size_t i = 0; i < n_; ++i) {
         Pos& p = pos_[i];
         Vel& v = vel_[i];
-        Frc& f = frc_[i];
+        const Frc& f = frc_[i];
         const float im = kick * p.inv_m, ii = 2.5f * im / (p.r * p.r);
         for (int k = 0; k < 3; ++k) {
           v.v[k] += f.f[k] * im;
           v.w[k] += f.t[k] * ii;
         }
-        f = Frc{{0.f, 0.f, -weight * p.r * p.r * p.r}, {0.f, 0.f, 0.f}};  // the next step's forces start at m g
         p.x += dt_ * v.v[0];
         p.y += dt_ * v.v[1];
         p.z += dt_ * v.v[2];
         vmax2 = std::max(vmax2, v.v[0] * v.v[0] + v.v[1] * v.v[1] + v.v[2] * v.v[2]);
       }
-      weighed_ = true;
       moved += std::sqrt(double(vmax2)) * dt_;
       near_moved += std::sqrt(double(vmax2)) * dt_;
       if (2.0 * moved > skin_) {
@@ -389,36 +386,31 @@ class Sediment {
     if (!(zmin >= z_guard_[0] && zmax <= z_guard_[1]))
       throw Error("dem: the run blew up: a particle left the scene (z = " + std::to_string(zmin < z_guard_[0] ? zmin : zmax) +
                   " m; dt " + seconds(dt_) + ", Rayleigh time " + seconds(rayleigh_) + ")");
-    nx_ = std::max(1, int(len_[0] / cell_));
-    ny_ = std::max(1, int(len_[1] / cell_));
-    nz_ = std::max(1, int((zmax - zmin) / cell_) + 1);
-    zmin_ = zmin;
-    const std::size_t cells = std::size_t(nx_) * ny_ * nz_;
-    cell_start_.assign(cells + 1, 0);
-    cell_of_.resize(total);
+    const int nx = std::max(1, int(len_[0] / cell_)), ny = std::max(1, int(len_[1] / cell_)),
+              nz = std::max(1, int((zmax - zmin) / cell_) + 1);
+    const std::size_t cells = std::size_t(nx) * ny * nz;
+    std::vector<std::uint32_t> cell_start(cells + 1, 0), cell_of(total), order(total);
     for (std::size_t i = 0; i < total; ++i) {
       const Pos& p = pos_[i];
-      const int ix = std::clamp(int((p.x - box_.lo.x()) / len_[0] * nx_), 0, nx_ - 1);
-      const int iy = std::clamp(int((p.y - box_.lo.y()) / len_[1] * ny_), 0, ny_ - 1);
-      const int iz = std::clamp(int((p.z - zmin) / cell_), 0, nz_ - 1);
-      cell_of_[i] = std::uint32_t((std::size_t(iz) * ny_ + iy) * nx_ + ix);
-      ++cell_start_[cell_of_[i] + 1];
+      const int ix = std::clamp(int((p.x - box_.lo.x()) / len_[0] * nx), 0, nx - 1);
+      const int iy = std::clamp(int((p.y - box_.lo.y()) / len_[1] * ny), 0, ny - 1);
+      const int iz = std::clamp(int((p.z - zmin) / cell_), 0, nz - 1);
+      cell_of[i] = std::uint32_t((std::size_t(iz) * ny + iy) * nx + ix);
+      ++cell_start[cell_of[i] + 1];
     }
-    for (std::size_t c = 0; c < cells; ++c) cell_start_[c + 1] += cell_start_[c];
-    order_.resize(total);
+    for (std::size_t c = 0; c < cells; ++c) cell_start[c + 1] += cell_start[c];
     {
-      std::vector<std::uint32_t>& fill = scratch_;
-      fill.assign(cell_start_.begin(), cell_start_.end() - 1);
-      for (std::size_t i = 0; i < total; ++i) order_[fill[cell_of_[i]]++] = std::uint32_t(i);
+      std::vector<std::uint32_t> fill(cell_start.begin(), cell_start.end() - 1);
+      for (std::size_t i = 0; i < total; ++i) order[fill[cell_of[i]]++] = std::uint32_t(i);
     }
-    // Renumber the moving particles in cell order (locality for the force loop); inv_[new] = old index.
-    inv_.clear();
-    for (std::uint32_t k : order_)
-      if (k < n_) inv_.push_back(k);
-    rank_.resize(n_);
-    for (std::size_t k = 0; k < n_; ++k) rank_[inv_[k]] = std::uint32_t(k);
-    permute(pos_);
-    permute(vel_);
+    // Renumber the moving particles in cell order (locality for the force loop); inv[new] = old index.
+    std::vector<std::uint32_t> inv, rank(n_);
+    inv.reserve(n_);
+    for (std::uint32_t k : order)
+      if (k < n_) inv.push_back(k);
+    for (std::size_t k = 0; k < n_; ++k) rank[inv[k]] = std::uint32_t(k);
+    permute(pos_, inv);
+    permute(vel_, inv);
     // The particles that may touch the plane before the next build, with their springs carried over.
     {
       std::vector<std::array<float, 3>> old(walls_.empty() ? 0 : n_, {0.f, 0.f, 0.f});
@@ -427,73 +419,67 @@ class Sediment {
       for (std::size_t k = 0; k < n_; ++k)
         if (pos_[k].z - wall_z_ < double(pos_[k].r) + skin_) {
           WallPair w{std::uint32_t(k), {0.f, 0.f, 0.f}};
-          if (!old.empty()) std::copy(old[inv_[k]].begin(), old[inv_[k]].end(), w.s);
+          if (!old.empty()) std::copy(old[inv[k]].begin(), old[inv[k]].end(), w.s);
           walls_.push_back(w);
         }
       max_walls_ = std::max(max_walls_, walls_.capacity());
     }
-    {
-      std::vector<std::uint32_t> p(n_);
-      for (std::size_t k = 0; k < n_; ++k) p[k] = perm_[inv_[k]];
-      perm_.swap(p);
-      std::vector<std::uint32_t> c(cell_of_.begin(), cell_of_.end());
-      for (std::size_t k = 0; k < n_; ++k) cell_of_[k] = c[inv_[k]];
-    }
-    for (std::uint32_t& k : order_)
-      if (k < n_) k = rank_[k];
-    old_offset_.swap(offset_);
-    old_entries_.swap(entries_);
+    permute(perm_, inv);
+    permute(cell_of, inv);
+    for (std::uint32_t& k : order)
+      if (k < n_) k = rank[k];
+    // The previous list, alive only while this one is built (its springs carry over).
+    std::vector<std::uint32_t> old_offset;
+    std::vector<Entry> old_entries;
+    old_offset.swap(offset_);
+    old_entries.swap(entries_);
     offset_.resize(n_ + 1);
-    entries_.clear();
-    entries_.reserve(old_entries_.size() + old_entries_.size() / 64 + 64);  // within what fit() leaves alone
-    const bool have_old = !old_offset_.empty();
+    entries_.reserve(old_entries.size() + old_entries.size() / 64 + 64);  // within what fit() leaves alone
+    const bool have_old = !old_offset.empty();
     for (std::size_t i = 0; i < n_; ++i) {
       offset_[i] = std::uint32_t(entries_.size());
       const Pos& pi = pos_[i];
-      const std::uint32_t ci = cell_of_[i];
-      const int ix = int(ci % std::uint32_t(nx_)), iy = int((ci / std::uint32_t(nx_)) % std::uint32_t(ny_)),
-                iz = int(ci / std::uint32_t(nx_ * ny_));
+      const std::uint32_t ci = cell_of[i];
+      const int ix = int(ci % std::uint32_t(nx)), iy = int((ci / std::uint32_t(nx)) % std::uint32_t(ny)),
+                iz = int(ci / std::uint32_t(nx * ny));
       for (int dz = -1; dz <= 1; ++dz) {
         const int jz = iz + dz;
-        if (jz < 0 || jz >= nz_) continue;
+        if (jz < 0 || jz >= nz) continue;
         for (int dy = -1; dy <= 1; ++dy) {
           int jy = iy + dy, sy = 0;
           if (periodic_) {
-            if (jy < 0) jy += ny_, sy = -1;
-            else if (jy >= ny_) jy -= ny_, sy = 1;
-          } else if (jy < 0 || jy >= ny_) {
+            if (jy < 0) jy += ny, sy = -1;
+            else if (jy >= ny) jy -= ny, sy = 1;
+          } else if (jy < 0 || jy >= ny) {
             continue;
           }
-          if (ny_ < 3 && dy != 0 && !periodic_) continue;
+          if (ny < 3 && dy != 0 && !periodic_) continue;
           for (int dx = -1; dx <= 1; ++dx) {
             int jx = ix + dx, sx = 0;
             if (periodic_) {
-              if (jx < 0) jx += nx_, sx = -1;
-              else if (jx >= nx_) jx -= nx_, sx = 1;
-            } else if (jx < 0 || jx >= nx_) {
+              if (jx < 0) jx += nx, sx = -1;
+              else if (jx >= nx) jx -= nx, sx = 1;
+            } else if (jx < 0 || jx >= nx) {
               continue;
             }
-            const std::size_t c = (std::size_t(jz) * ny_ + jy) * nx_ + jx;
-            const double ox = sx * len_[0], oy = sy * len_[1];
+            const std::size_t c = (std::size_t(jz) * ny + jy) * nx + jx;
             const std::uint32_t code = std::uint32_t((sx + 1) + 3 * (sy + 1));
-            for (std::uint32_t k = cell_start_[c]; k < cell_start_[c + 1]; ++k) {
-              const std::uint32_t j = order_[k];
+            for (std::uint32_t k = cell_start[c]; k < cell_start[c + 1]; ++k) {
+              const std::uint32_t j = order[k];
               if (j < n_ && j <= i) continue;  // moving pairs once, under the lower index
-              const Pos& pj = pos_[j];
-              const double dx_ = pj.x + ox - pi.x, dy_ = pj.y + oy - pi.y, dz_ = pj.z - pi.z;
-              const double reach = double(pi.r) + double(pj.r) + skin_;
-              if (dx_ * dx_ + dy_ * dy_ + dz_ * dz_ >= reach * reach) continue;
+              double d[3];
+              if (reach_term(pi, j | (code << 28), skin_, d) <= 0.0) continue;
               Entry e{j | (code << 28), {0.f, 0.f, 0.f}};
               if (have_old) {
                 // The pair's spring in the old list: under the old lower index, mirrored if the order flipped.
-                const std::uint32_t oi = inv_[i], oj = j < n_ ? inv_[j] : j;
+                const std::uint32_t oi = inv[i], oj = j < n_ ? inv[j] : j;
                 const bool flipped = oj < n_ && oj < oi;
                 const std::uint32_t owner = flipped ? oj : oi;
                 const std::uint32_t key = flipped ? (oi | ((8u - code) << 28)) : (oj | (code << 28));
-                for (std::uint32_t q = old_offset_[owner]; q < old_offset_[owner + 1]; ++q)
-                  if (old_entries_[q].j == key) {
+                for (std::uint32_t q = old_offset[owner]; q < old_offset[owner + 1]; ++q)
+                  if (old_entries[q].j == key) {
                     const float sign = flipped ? -1.f : 1.f;
-                    for (int c3 = 0; c3 < 3; ++c3) e.s[c3] = sign * old_entries_[q].s[c3];
+                    for (int c3 = 0; c3 < 3; ++c3) e.s[c3] = sign * old_entries[q].s[c3];
                     break;
                   }
               }
@@ -506,16 +492,6 @@ class Sediment {
     offset_[n_] = std::uint32_t(entries_.size());
     fit(entries_);
     max_entries_ = std::max(max_entries_, entries_.capacity());
-    old_entries_.clear();  // only needed while building: free it so one list is alive between builds
-    old_entries_.shrink_to_fit();
-    inv_ = {};
-    rank_ = {};
-    old_offset_ = {};
-    cell_of_ = {};
-    order_ = {};
-    cell_start_ = {};
-    scratch_ = {};
-    weighed_ = false;
     build_near();
   }
 
@@ -546,17 +522,14 @@ class Sediment {
   }
 
   // The force loop, in batches of contacts. A first pass walks the near list: for each pair it computes the branch
-  // vector in double and appends the pair with both bodies' state in structure-of-arrays form, advancing the batch
-  // count only if the spheres overlap (no branch on the outcome). The contact law then runs over the batch in SIMD
-  // lanes (compute_contacts), and a last pass adds forces and torques to both bodies and stores the springs. A plane
+  // vector in double and appends it to the batch, advancing the batch count only if the spheres overlap (no branch
+  // on the outcome). At each flush a gather adds both bodies' state, the contact law runs over the batch in SIMD
+  // lanes (compute_contacts), and a scatter adds forces and torques to both bodies and stores the springs. A plane
   // wall is a partner of infinite radius and mass (r_j = 0, 1/m_j = 0 here) at distance `gap` along its normal.
-
   void forces() {
     const float weight = float(weight_per_r3_);
-    if (!weighed_)  // the integrator sets each particle's force to its weight as it goes; a list build reorders them
-      for (std::size_t i = 0; i < frc_.size(); ++i)
-        frc_[i] = Frc{{0.f, 0.f, i < n_ ? -weight * pos_[i].r * pos_[i].r * pos_[i].r : 0.f}, {0.f, 0.f, 0.f}};
-    weighed_ = false;
+    for (std::size_t i = 0; i < n_; ++i)  // m g = ρ g 4/3 π r³ along −z
+      frc_[i] = Frc{{0.f, 0.f, -weight * pos_[i].r * pos_[i].r * pos_[i].r}, {0.f, 0.f, 0.f}};
     std::fill(frc_.begin() + std::ptrdiff_t(n_), frc_.end(), Frc{{0, 0, 0}, {0, 0, 0}});  // the fixed floor's reactions
     Batch& b = *batch_;
     b.n = 0;
@@ -580,7 +553,7 @@ class Sediment {
         const bool touching = h > 0.0;
         k += touching;
         // A contact that ended loses its spring: a rare event, so one well-predicted branch.
-        if (int((nm.j >> 27) & 1u) > int(touching)) [[unlikely]] {
+        if (int((nm.j & touching_bit) != 0) > int(touching)) [[unlikely]] {
           float* spring = entries_[nm.q].s;
           spring[0] = spring[1] = spring[2] = 0.f;
           nm.j &= ~touching_bit;
@@ -663,7 +636,7 @@ class Sediment {
       const float rx = b.roll[0][k], ry = b.roll[1][k], rz = b.roll[2][k];
       fi.f[0] += b.f[0][k], fi.f[1] += b.f[1][k], fi.f[2] += b.f[2][k];
       fi.t[0] += ri * b.t[0][k] + rx, fi.t[1] += ri * b.t[1][k] + ry, fi.t[2] += ri * b.t[2][k] + rz;
-      float* s = side_spring_;
+      float* s = nullptr;  // side walls keep no spring
       if (!(q & wall_code)) [[likely]] {
         Near& nm = near_[q];
         nm.j |= touching_bit;
@@ -674,7 +647,7 @@ class Sediment {
       } else if (q != side_wall) {
         s = walls_[q & ~wall_code].s;
       }
-      s[0] = b.sx[k], s[1] = b.sy[k], s[2] = b.sz[k];
+      if (s) s[0] = b.sx[k], s[1] = b.sy[k], s[2] = b.sz[k];
       const float dmin = 2.0f * std::min(ri, rj > 0.f ? rj : ri);
       if (b.delta[k] > worst * dmin) [[unlikely]] worst = b.delta[k] / dmin;
     }
@@ -710,10 +683,11 @@ class Sediment {
     if (v.capacity() > v.size() + v.size() / 32 + 64) v.shrink_to_fit();
   }
 
+  // The moving particles' part of v in the new order: v[new] = v[inv[new]].
   template <class T>
-  void permute(std::vector<T>& v) const {
+  void permute(std::vector<T>& v, const std::vector<std::uint32_t>& inv) const {
     std::vector<T> moved(v.begin(), v.begin() + std::ptrdiff_t(n_));
-    for (std::size_t k = 0; k < n_; ++k) v[k] = moved[inv_[k]];
+    for (std::size_t k = 0; k < n_; ++k) v[k] = moved[inv[k]];
   }
 
   double kinetic_energy() const {
@@ -751,7 +725,6 @@ class Sediment {
            max_walls_ * sizeof(WallPair) + offset_.capacity() * 4 + perm_.capacity() * 4 +
            max_entries_ * sizeof(Entry) +  // one neighbour list between builds (two only while building)
            max_near_ * sizeof(Near) + near_offset_.capacity() * 4;
-
   }
 
   const DemOptions& o_;
@@ -767,27 +740,23 @@ class Sediment {
   double energy_bound_ = 0.0;
   double z_guard_[2] = {0.0, 0.0};
   double max_overlap_ = 0.0, last_overlap_ = 0.0;
-  int nx_ = 1, ny_ = 1, nz_ = 1;
-  double zmin_ = 0.0;
-  std::vector<std::uint32_t> perm_, inv_, rank_;  // inv_, rank_: only while building
+  std::vector<std::uint32_t> perm_;  // original index of each moving particle
   std::vector<Pos> pos_;
   std::vector<Vel> vel_;
   std::vector<Frc> frc_;
   std::vector<WallPair> walls_;
   std::size_t max_walls_ = 0;
-  std::vector<std::uint32_t> offset_, old_offset_, cell_of_, order_, cell_start_, scratch_;
-  std::vector<Entry> entries_, old_entries_;
+  std::vector<std::uint32_t> offset_;
+  std::vector<Entry> entries_;
   std::size_t max_entries_ = 0;
   std::unique_ptr<Batch> batch_ = std::make_unique<Batch>();
   double shift_[9][2];  // periodic image offsets by image code
   double worst_ = 0.0;  // largest overlap / smaller diameter of this step so far
   double weight_per_r3_ = 0.0;  // ρ g 4π/3: a moving sphere's weight is this × r³
   double near_skin_ = 0.0;     // m, of the near list (a tenth of the Verlet skin)
-  bool weighed_ = false;       // frc_ holds the weights (m g = ρ g 4/3 π r³ along −z) of the current order
   std::vector<Near> near_;
   std::vector<std::uint32_t> near_offset_;
   std::size_t max_near_ = 0;
-  float side_spring_[3] = {0.f, 0.f, 0.f};  // side walls keep no spring
 };
 
 }  // namespace
