@@ -55,6 +55,18 @@ std::vector<ScanLine> scan_lines(const std::vector<Ring>& rings, double spacing)
   return lines;
 }
 
+namespace {
+// The greedy orderings' one choice rule: whether x has an end nearer p than `best` (a squared distance), and if so
+// which (flip: its b end); ties keep the earlier candidate, and the a end before the b end.
+bool nearer_end(const Vector2& x, const Vec2& p, double& best, bool& flip) {
+  const double da = (x.a - p).squaredNorm(), db = (x.b - p).squaredNorm();
+  const bool better = da < best || db < best;
+  if (da < best) best = da, flip = false;
+  if (db < best) best = db, flip = true;
+  return better;
+}
+}  // namespace
+
 // Greedy nearest end, brute force: O(n^2).
 void order_greedy_reference(std::vector<Vector2>& v, Vec2& start) {
   const std::size_t n = v.size();
@@ -67,18 +79,7 @@ void order_greedy_reference(std::vector<Vector2>& v, Vec2& start) {
     std::size_t bi = 0;
     bool flip = false;
     for (std::size_t i = 0; i < n; ++i) {
-      if (done[i]) continue;
-      const double da = (v[i].a - p).squaredNorm(), db = (v[i].b - p).squaredNorm();
-      if (da < best) {
-        best = da;
-        bi = i;
-        flip = false;
-      }
-      if (db < best) {
-        best = db;
-        bi = i;
-        flip = true;
-      }
+      if (!done[i] && nearer_end(v[i], p, best, flip)) bi = i;
     }
     done[bi] = 1;
     Vector2 w = v[bi];
@@ -116,22 +117,8 @@ bool order_greedy_on_lines(std::vector<Vector2>& v, Vec2& start) {
     std::size_t bl = 0, bk = 0;
     bool flip = false;
     auto consider = [&](std::size_t l) {
-      for (std::size_t k = 0; k < lines[l].size(); ++k) {
-        const Vector2& x = v[lines[l][k]];
-        const double da = (x.a - p).squaredNorm(), db = (x.b - p).squaredNorm();
-        if (da < best) {
-          best = da;
-          bl = l;
-          bk = k;
-          flip = false;
-        }
-        if (db < best) {
-          best = db;
-          bl = l;
-          bk = k;
-          flip = true;
-        }
-      }
+      for (std::size_t k = 0; k < lines[l].size(); ++k)
+        if (nearer_end(v[lines[l][k]], p, best, flip)) bl = l, bk = k;
     };
     const auto first_above = static_cast<std::size_t>(std::lower_bound(ys.begin(), ys.end(), p.y()) - ys.begin());
     auto up = alive.lower_bound(first_above);
