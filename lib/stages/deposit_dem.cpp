@@ -446,22 +446,11 @@ class Sediment {
         const int jz = iz + dz;
         if (jz < 0 || jz >= nz) continue;
         for (int dy = -1; dy <= 1; ++dy) {
-          int jy = iy + dy, sy = 0;
-          if (periodic_) {
-            if (jy < 0) jy += ny, sy = -1;
-            else if (jy >= ny) jy -= ny, sy = 1;
-          } else if (jy < 0 || jy >= ny) {
-            continue;
-          }
-          if (ny < 3 && dy != 0 && !periodic_) continue;
+          int jy = iy + dy, sy;
+          if (!neighbour_cell(jy, ny, sy)) continue;
           for (int dx = -1; dx <= 1; ++dx) {
-            int jx = ix + dx, sx = 0;
-            if (periodic_) {
-              if (jx < 0) jx += nx, sx = -1;
-              else if (jx >= nx) jx -= nx, sx = 1;
-            } else if (jx < 0 || jx >= nx) {
-              continue;
-            }
+            int jx = ix + dx, sx;
+            if (!neighbour_cell(jx, nx, sx)) continue;
             const std::size_t c = (std::size_t(jz) * ny + jy) * nx + jx;
             const std::uint32_t code = std::uint32_t((sx + 1) + 3 * (sy + 1));
             for (std::uint32_t k = cell_start[c]; k < cell_start[c + 1]; ++k) {
@@ -665,6 +654,17 @@ class Sediment {
         v.w[k] += f.t[k] * ii;
       }
     }
+  }
+
+  // A neighbour cell's index j along an axis of n cells: wrapped, with the image shift s = ±1, in a periodic box;
+  // false outside a walled one.
+  bool neighbour_cell(int& j, int n, int& s) const {
+    s = 0;
+    if (j >= 0 && j < n) return true;
+    if (!periodic_) return false;
+    s = j < 0 ? -1 : 1;
+    j -= s * n;
+    return true;
   }
 
   // (r_i + r_j + extra)² − |d|² for the branch vector d from i to the image of j named by `code` (index | image

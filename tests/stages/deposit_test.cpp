@@ -229,3 +229,25 @@ TEST(DemDynamics, a_sphere_dropped_on_a_lattice_comes_to_rest_in_a_pocket) {
     }
   }
 }
+
+TEST(Deposit, dem_in_a_walled_box_two_cells_wide_finds_every_pair) {
+  // 0.14 mm across y is two cells of (largest diameter + skin): neighbours in the other y cell must be searched
+  // (an earlier list build skipped them when a walled box had fewer than three cells, and the bed blew up).
+  DepositOptions o;
+  o.psd = powder();
+  o.method = DepositMethod::dem;
+  o.periodic = false;
+  o.extent_x = 0.5e-3;
+  o.extent_y = 0.14e-3;
+  o.substrate_thickness = 0.0;
+  o.count = 300;
+  o.seed = 2;
+  const auto r = deposit(nullptr, o);
+  EXPECT_TRUE(r.settled);
+  EXPECT_LT(r.metrics.max_overlap, 1e-3);
+  for (std::size_t i = 0; i < r.bed.particles.size(); ++i) {
+    const double y = r.bed.particles.position[i].y(), rad = r.bed.particles.radius[i];
+    EXPECT_GE(y, rad * (1 - 5e-3));
+    EXPECT_LE(y, o.extent_y - rad * (1 - 5e-3));
+  }
+}
