@@ -1,7 +1,7 @@
 # liblpbf: every module of lib/ in one library. Sources are picked up per module directory, so a new
 # kernel is a new file, not an edit here. Only lib/io includes HDF5, only lib/geometry includes CGAL,
 # only lib/render includes VTK (see docs/ARCHITECTURE.md).
-set(LPBF_MODULES core cli io particles physics geometry stages render)
+set(LPBF_MODULES core cli io particles physics mechanics geometry stages render)
 set(LPBF_SOURCES)
 foreach(module ${LPBF_MODULES})
   file(GLOB module_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*.cpp)

@@ -5,6 +5,7 @@
 #include <hdf5.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <numeric>
@@ -25,6 +26,12 @@ using hdf5::Writer;
 
 const double* flat(const std::vector<Vec3>& v) { return v.empty() ? nullptr : v.front().data(); }
 
+constexpr std::array<const char*, 10> standard_fields{"position", "velocity", "radius", "mass", "temperature",
+                                                     "peak_temperature", "id", "species", "layer", "state"};
+bool is_standard_field(const std::string& key) {
+  return key == "box" || std::find(standard_fields.begin(), standard_fields.end(), key) != standard_fields.end();
+}
+
 std::string conventions() {
   return "H5MD-1.1 VTKHDF-1.0 lpbf-" + std::to_string(schema_major) + "." + std::to_string(schema_minor);
 }
@@ -33,6 +40,14 @@ void write_to(const fs::path& path, const std::string& name, const StageFile& f)
   f.particles.validate();
   if (f.bonds.pairs.size() != f.bonds.solidification_temperature.size())
     throw Error(name + ": bonds and their solidification temperatures differ in number");
+  for (const auto& [key, a] : f.point_data) {
+    if (is_standard_field(key)) throw Error(name + ": extra particle array '" + key + "' shadows a standard field");
+    if (a.columns == 0 || a.values.size() != f.particles.size() * a.columns)
+      throw Error(name + ": extra particle array '" + key + "' has " + std::to_string(a.values.size()) +
+                  " values, not one row per particle");
+  }
+  if (f.springs.offset.size() != f.springs.pairs.size() || f.springs.plastic.size() != f.springs.pairs.size())
+    throw Error(name + ": springs and their offsets differ in number");
   const Writer w{name};
   Handle file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
   if (!file.valid()) throw Error(name + ": cannot create HDF5 file");
@@ -97,6 +112,9 @@ void write_to(const fs::path& path, const std::string& name, const StageFile& f)
     w.dataset(g, "state", H5T_STD_U8LE, H5T_NATIVE_UINT8, state.data(), n, 0, nullptr);
     Handle state_ds(H5Dopen2(g, "state", H5P_DEFAULT), H5Dclose);
     w.attr_string(state_ds.get(), "meaning", "0 powder, 1 molten, 2 consolidated, 3 substrate");
+    for (const auto& [key, a] : f.point_data)
+      w.dataset(g, key.c_str(), H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, a.values.data(), n, a.columns > 1 ? a.columns : 0,
+                a.unit.empty() ? nullptr : a.unit.c_str());
   }
 
   // /layer: where the print stands.
@@ -117,6 +135,18 @@ void write_to(const fs::path& path, const std::string& name, const StageFile& f)
               nullptr);
     w.dataset(bonds.get(), "solidification_temperature", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE,
               f.bonds.solidification_temperature.data(), m, 0, "K");
+  }
+
+  // /mechanics: the stress stage's springs and calibration.
+  if (!f.springs.pairs.empty() || !f.mechanics.empty()) {
+    Handle mech = w.group(root, "mechanics");
+    Handle springs = w.group(mech.get(), "springs");
+    const hsize_t m = f.springs.pairs.size();
+    w.dataset(springs.get(), "pairs", H5T_STD_I64LE, H5T_NATIVE_INT64, m ? f.springs.pairs.front().data() : nullptr, m,
+              2, nullptr);
+    w.dataset(springs.get(), "offset", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, f.springs.offset.data(), m, 0, "m");
+    w.dataset(springs.get(), "plastic", H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, f.springs.plastic.data(), m, 0, "m");
+    w.text(mech.get(), "calibration", f.mechanics);
   }
 
   // /observables/<name>/{step,time,value}.
@@ -159,10 +189,11 @@ void write_to(const fs::path& path, const std::string& name, const StageFile& f)
     w.link(root, "/particles/bed/position", "/VTKHDF/Points");
     Handle point_data = w.group(vtk.get(), "PointData");
     Handle cell_data = w.group(vtk.get(), "CellData");
-    for (const char* field :
-         {"velocity", "radius", "mass", "temperature", "peak_temperature", "id", "species", "layer", "state"}) {
-      const std::string from = std::string("/particles/bed/") + field;
-      const std::string to = std::string("/VTKHDF/PointData/") + field;
+    std::vector<std::string> linked(standard_fields.begin() + 1, standard_fields.end());
+    for (const auto& entry : f.point_data) linked.push_back(entry.first);
+    for (const auto& field : linked) {
+      const std::string from = "/particles/bed/" + field;
+      const std::string to = "/VTKHDF/PointData/" + field;
       w.link(root, from.c_str(), to.c_str());
     }
   }
@@ -436,6 +467,58 @@ StageFile read_stage_file(const fs::path& path) {
     r.dataset("/contacts/bonds/solidification_temperature", H5T_NATIVE_DOUBLE, f.bonds.solidification_temperature, 0,
               &rows);
     if (rows != m) r.fail("bond pairs and solidification temperatures differ in number");
+  }
+
+  // Extra per-particle arrays: every other dataset under /particles/bed with one row per particle.
+  {
+    Handle bed(H5Gopen2(root, "/particles/bed", H5P_DEFAULT), H5Gclose);
+    std::vector<std::string> names;
+    H5Literate(
+        bed.get(), H5_INDEX_NAME, H5_ITER_INC, nullptr,
+        [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+          static_cast<std::vector<std::string>*>(data)->push_back(name);
+          return 0;
+        },
+        &names);
+    for (const auto& key : names) {
+      if (is_standard_field(key)) continue;
+      const std::string path = "/particles/bed/" + key;
+      {
+        Handle obj(H5Oopen(root, path.c_str(), H5P_DEFAULT), H5Oclose);
+        if (!obj.valid() || H5Iget_type(obj.get()) != H5I_DATASET) continue;
+      }
+      Handle d(H5Dopen2(root, path.c_str(), H5P_DEFAULT), H5Dclose);
+      Handle space(H5Dget_space(d.get()), H5Sclose);
+      hsize_t dims[2] = {0, 0};
+      const int rank = H5Sget_simple_extent_ndims(space.get());
+      if (rank < 1 || rank > 2) continue;
+      H5Sget_simple_extent_dims(space.get(), dims, nullptr);
+      if (dims[0] != n) r.fail("dataset " + path + " has " + std::to_string(dims[0]) + " rows, position has " + std::to_string(n));
+      PointArray a;
+      a.columns = rank == 2 ? dims[1] : 1;
+      r.dataset(path, H5T_NATIVE_DOUBLE, a.values, rank == 2 ? dims[1] : 0, nullptr);
+      for (double v : a.values)
+        if (!std::isfinite(v)) r.fail("dataset " + path + " holds a value that is not finite");
+      a.unit = r.dataset_unit(path);
+      f.point_data.emplace(key, std::move(a));
+    }
+  }
+
+  // The stress stage's state.
+  if (r.exists("/mechanics") && r.exists("/mechanics/springs")) {
+    std::vector<std::int64_t> pairs;
+    hsize_t m = 0;
+    r.dataset("/mechanics/springs/pairs", H5T_NATIVE_INT64, pairs, 2, &m);
+    f.springs.pairs.resize(m);
+    for (hsize_t i = 0; i < m; ++i) f.springs.pairs[i] = {pairs[2 * i], pairs[2 * i + 1]};
+    r.dataset("/mechanics/springs/offset", H5T_NATIVE_DOUBLE, f.springs.offset, 0, &rows);
+    if (rows != m) r.fail("springs and their offsets differ in number");
+    r.dataset("/mechanics/springs/plastic", H5T_NATIVE_DOUBLE, f.springs.plastic, 0, &rows);
+    if (rows != m) r.fail("springs and their plastic elongations differ in number");
+    for (std::size_t i = 0; i < m; ++i)
+      if (!std::isfinite(f.springs.offset[i]) || !std::isfinite(f.springs.plastic[i]))
+        r.fail("spring " + std::to_string(i) + " has a rest offset that is not finite");
+    f.mechanics = r.text("/mechanics/calibration");
   }
 
   // Observables.

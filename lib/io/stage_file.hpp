@@ -16,7 +16,7 @@
 namespace lpbf::io {
 
 inline constexpr int schema_major = 1;
-inline constexpr int schema_minor = 0;
+inline constexpr int schema_minor = 1;  // 1.1: /particles/bed extra arrays, /mechanics
 
 struct Provenance {
   std::string tool;          // "lpbf-deposit"
@@ -49,6 +49,23 @@ struct Bonds {
   std::vector<double> solidification_temperature;  // K
 };
 
+// An extra per-particle array a stage adds (the stress stage: stress, von_mises, displacement, plastic_strain):
+// float64[N] (columns = 1) or float64[N, columns] under /particles/bed/<name>, linked under /VTKHDF/PointData so
+// ParaView colours by it. Row i belongs to particle i. Stages that add or remove particles do not carry them.
+struct PointArray {
+  std::size_t columns = 1;
+  std::string unit;  // "" for none
+  std::vector<double> values;  // row-major [N, columns]
+};
+
+// The stress stage's state, carried from one layer's stress analysis to the next (/mechanics): the springs between
+// particles (by id) with their inelastic rest offsets, and the model's calibration.
+struct Springs {
+  std::vector<std::array<std::int64_t, 2>> pairs;
+  std::vector<double> offset;   // m, stress-free elongation set when the spring was born (the part had moved)
+  std::vector<double> plastic;  // m, plastic elongation accumulated since
+};
+
 // A history: value has `columns` entries per sample (H5MD observable /observables/<name>/{step,time,value}).
 struct Observable {
   std::vector<std::int64_t> step;
@@ -66,6 +83,9 @@ struct StageFile {
   Particles particles;
   Bonds bonds;
   std::map<std::string, Observable> observables;
+  std::map<std::string, PointArray> point_data;  // extra per-particle arrays (see PointArray)
+  Springs springs;                               // stress stage only
+  std::string mechanics;                         // stress stage only: the model's calibration, JSON
   std::string parameters;  // the effective configuration of the writing tool, TOML
   std::string material;    // name of the material in data/materials (e.g. "316L")
   std::array<int, 2> schema_version{schema_major, schema_minor};  // as read from the file

@@ -1,0 +1,390 @@
+// Bonded-particle body: springs, volumetric term, equilibrium (see body.hpp for the model and its sources).
+#include "mechanics/body.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/Sparse>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <string>
+#include <unordered_set>
+
+#include "core/error.hpp"
+
+namespace lpbf::mechanics {
+namespace {
+
+std::uint64_t key(std::uint32_t a, std::uint32_t b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<std::uint64_t>(a) << 32) | b;
+}
+
+// Least-squares gradient weights g_k = B⁻¹ x_k, B = Σ x_k x_kᵀ; false when B spans fewer than three dimensions.
+bool gradient_weights(const std::vector<Vec3>& branch, std::vector<Vec3>& g) {
+  Eigen::Matrix3d B = Eigen::Matrix3d::Zero();
+  for (const auto& x : branch) B += x * x.transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(B);
+  const auto ev = eig.eigenvalues();
+  if (!(ev(0) > 1e-3 * ev(2))) return false;  // nearly planar or collinear neighbourhood
+  const Eigen::Matrix3d inv = B.inverse();
+  g.clear();
+  for (const auto& x : branch) g.push_back(inv * x);
+  return true;
+}
+
+}  // namespace
+
+void State::reset(const Body& body) {
+  u.assign(body.size(), Vec3::Zero());
+  spring_offset.assign(body.springs.size(), 0.0);
+  spring_plastic.assign(body.springs.size(), 0.0);
+  volumetric_offset.assign(body.size(), 0.0);
+}
+
+void set_parameters(Body& body, const ModelParameters& mp) {
+  const std::size_t n = body.size();
+  std::vector<double> s2(n, 0.0);
+  for (const auto& s : body.springs) {
+    s2[s.i] += s.length * s.length;
+    s2[s.j] += s.length * s.length;
+  }
+  for (auto& s : body.springs)
+    s.stiffness = mp.spring_factor * 6.0 * mp.youngs_modulus * (body.volume[s.i] / s2[s.i] + body.volume[s.j] / s2[s.j]);
+  body.volumetric_modulus = mp.volumetric_ratio * mp.youngs_modulus;
+  body.youngs_modulus = mp.youngs_modulus;
+  body.yield_factor = mp.yield_factor;
+}
+
+Body build_body(const std::vector<Vec3>& position, const std::vector<double>& volume, const PeriodicBox& box,
+                const std::vector<std::array<std::uint32_t, 2>>& bonds, const ModelParameters& mp) {
+  const std::size_t n = position.size();
+  if (volume.size() != n) throw Error("mechanics: one cell volume per particle needed");
+  Body body;
+  body.volume = volume;
+  // Bond graph adjacency (deduplicated, no self bonds).
+  std::vector<std::vector<std::uint32_t>> adj(n);
+  std::unordered_set<std::uint64_t> seen;
+  for (const auto& b : bonds) {
+    if (b[0] == b[1] || b[0] >= n || b[1] >= n) throw Error("mechanics: bond names a particle outside the body");
+    if (!seen.insert(key(b[0], b[1])).second) continue;
+    adj[b[0]].push_back(b[1]);
+    adj[b[1]].push_back(b[0]);
+  }
+  for (auto& a : adj) std::sort(a.begin(), a.end());
+  auto branch = [&](std::uint32_t i, std::uint32_t j) { return box.minimum_image(position[i], position[j]); };
+  auto add_spring = [&](std::uint32_t i, std::uint32_t j, bool is_bond) {
+    const Vec3 x = branch(i, j);
+    const double len = x.norm();
+    if (!(len > 0.0)) throw Error("mechanics: two bonded particles sit at the same place");
+    body.springs.push_back({i, j, x / len, len, 0.0, is_bond});
+  };
+  // Bonds first, then the second neighbours (i < k through a common neighbour j), each pair once.
+  std::unordered_set<std::uint64_t> springs;
+  for (std::uint32_t i = 0; i < n; ++i)
+    for (auto j : adj[i])
+      if (i < j) {
+        springs.insert(key(i, j));
+        add_spring(i, j, true);
+      }
+  for (std::uint32_t j = 0; j < n; ++j)
+    for (std::size_t a = 0; a < adj[j].size(); ++a)
+      for (std::size_t b = a + 1; b < adj[j].size(); ++b) {
+        const std::uint32_t i = adj[j][a], k = adj[j][b];
+        if (springs.insert(key(i, k)).second) add_spring(std::min(i, k), std::max(i, k), false);
+      }
+  // Volumetric operator over the bonds; over the two-bond neighbourhood where the bonds are not enough.
+  body.vol_start.assign(n + 1, 0);
+  std::vector<std::vector<std::uint32_t>> hood(n);
+  std::vector<Vec3> xs, g;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    std::vector<std::uint32_t> nb = adj[i];
+    xs.clear();
+    for (auto j : nb) xs.push_back(branch(i, j));
+    bool ok = nb.size() >= 3 && gradient_weights(xs, g);
+    if (!ok) {
+      std::unordered_set<std::uint32_t> wide(nb.begin(), nb.end());
+      for (auto j : adj[i])
+        for (auto k : adj[j])
+          if (k != i) wide.insert(k);
+      nb.assign(wide.begin(), wide.end());
+      std::sort(nb.begin(), nb.end());
+      xs.clear();
+      for (auto j : nb) xs.push_back(branch(i, j));
+      ok = nb.size() >= 3 && gradient_weights(xs, g);
+    }
+    if (ok) {
+      body.vol_nb.insert(body.vol_nb.end(), nb.begin(), nb.end());
+      body.vol_g.insert(body.vol_g.end(), g.begin(), g.end());
+    }
+    body.vol_start[i + 1] = static_cast<std::uint32_t>(body.vol_nb.size());
+  }
+  set_parameters(body, mp);
+  return body;
+}
+
+double spring_elongation(const Body& body, const State& st, const std::vector<double>& eth, std::size_t s) {
+  const Spring& sp = body.springs[s];
+  return (st.u[sp.j] - st.u[sp.i]).dot(sp.n) - sp.length * 0.5 * (eth[sp.i] + eth[sp.j]) - st.spring_offset[s] -
+         st.spring_plastic[s];
+}
+
+double volumetric_strain(const Body& body, const State& st, const std::vector<double>& eth, std::size_t i) {
+  double e = 0.0;
+  for (auto k = body.vol_start[i]; k < body.vol_start[i + 1]; ++k) e += body.vol_g[k].dot(st.u[body.vol_nb[k]] - st.u[i]);
+  return e - 3.0 * eth[i] - st.volumetric_offset[i];
+}
+
+namespace {
+
+// Return mapping of one spring: the elastic elongation after yielding, and the plastic increment.
+struct Mapped {
+  double e, dp;
+  bool yielded;
+};
+Mapped return_map(const Body& body, const Spring& sp, double e_trial, const Load& load, const SolveOptions& o) {
+  if (!o.yield_stress) return {e_trial, 0.0, false};
+  const double T = 0.5 * (load.temperature[sp.i] + load.temperature[sp.j]);
+  const double ey = body.yield_factor * o.yield_stress(T) / body.youngs_modulus * sp.length;
+  if (std::abs(e_trial) <= ey) return {e_trial, 0.0, false};
+  const double e = std::copysign(ey, e_trial);
+  return {e, e_trial - e, true};
+}
+
+}  // namespace
+
+double internal_forces(const Body& body, const State& st, const Load& load, const SolveOptions& o, std::vector<Vec3>& F,
+                       std::vector<double>* plastic_trial, std::vector<std::uint8_t>* yielded, std::size_t* yielding) {
+  const std::size_t n = body.size();
+  F.assign(n, Vec3::Zero());
+  double scale = 0.0;
+  if (yielding) *yielding = 0;
+  for (std::size_t s = 0; s < body.springs.size(); ++s) {
+    const Spring& sp = body.springs[s];
+    const auto m = return_map(body, sp, spring_elongation(body, st, load.thermal_strain, s), load, o);
+    if (plastic_trial) (*plastic_trial)[s] = st.spring_plastic[s] + m.dp;
+    if (yielded) (*yielded)[s] = m.yielded;
+    if (yielding) *yielding += m.yielded;
+    const double f = sp.stiffness * m.e;
+    F[sp.i] += f * sp.n;
+    F[sp.j] -= f * sp.n;
+    scale += 2.0 * f * f;
+  }
+  const double K = body.volumetric_modulus;
+  if (K > 0.0)
+    for (std::uint32_t i = 0; i < n; ++i) {
+      if (body.vol_start[i] == body.vol_start[i + 1]) continue;
+      const double c = K * body.volume[i] * volumetric_strain(body, st, load.thermal_strain, i);
+      Vec3 sum = Vec3::Zero();
+      for (auto k = body.vol_start[i]; k < body.vol_start[i + 1]; ++k) {
+        F[body.vol_nb[k]] -= c * body.vol_g[k];
+        sum += body.vol_g[k];
+      }
+      F[i] += c * sum;
+      scale += c * c * sum.squaredNorm();
+    }
+  return std::sqrt(scale);
+}
+
+SolveReport solve(const Body& body, State& st, const Load& load, const SolveOptions& o) {
+  const std::size_t n = body.size();
+  if (st.u.size() != n || st.spring_offset.size() != body.springs.size())
+    throw Error("mechanics: the state does not belong to this body");
+  if (load.thermal_strain.size() != n || load.fixed.size() != n || load.temperature.size() != n)
+    throw Error("mechanics: the load does not belong to this body");
+  // Free degrees of freedom; prescribed ones set now.
+  std::vector<int> dof(3 * n, -1);
+  int nfree = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    for (int a = 0; a < 3; ++a) {
+      if (load.fixed[i][a]) {
+        st.u[i][a] = load.prescribed.empty() ? 0.0 : load.prescribed[i][a];
+      } else {
+        dof[3 * i + a] = nfree++;
+      }
+    }
+  SolveReport rep;
+  if (nfree == 0) {
+    rep.converged = true;
+    return rep;
+  }
+  const double K = body.volumetric_modulus;
+  std::vector<double> plastic_trial(body.springs.size());
+  std::vector<std::uint8_t> yielded(body.springs.size());
+  Eigen::VectorXd R(nfree), du(nfree);
+  std::vector<Eigen::Triplet<double>> trip;
+  auto add_block = [&](std::uint32_t a, std::uint32_t b, const Eigen::Matrix3d& m) {
+    for (int p = 0; p < 3; ++p) {
+      const int r = dof[3 * a + p];
+      if (r < 0) continue;
+      for (int q = 0; q < 3; ++q) {
+        const int c = dof[3 * b + q];
+        if (c >= 0 && m(p, q) != 0.0) trip.emplace_back(r, c, m(p, q));
+      }
+    }
+  };
+  std::vector<Vec3> F;
+  // Residual R = −∂W/∂u at the current u (trial plastic state from the committed one), on the free DOFs; returns
+  // the norm of the internal forces (the scale the residual is measured against).
+  auto residual = [&]() {
+    const double scale = internal_forces(body, st, load, o, F, &plastic_trial, &yielded, &rep.yielding);
+    R.setZero();
+    for (std::size_t i = 0; i < n; ++i)
+      for (int p = 0; p < 3; ++p)
+        if (dof[3 * i + p] >= 0) R[dof[3 * i + p]] = F[i][p];
+    return scale;
+  };
+  auto tangent = [&]() {
+    trip.clear();
+    for (std::size_t s = 0; s < body.springs.size(); ++s) {
+      const Spring& sp = body.springs[s];
+      // A yielding spring has no stiffness along its flow; a small fraction keeps the matrix definite.
+      const double k = yielded[s] ? 1e-4 * sp.stiffness : sp.stiffness;
+      const Eigen::Matrix3d m = k * sp.n * sp.n.transpose();
+      add_block(sp.i, sp.i, m);
+      add_block(sp.j, sp.j, m);
+      add_block(sp.i, sp.j, -m);
+      add_block(sp.j, sp.i, -m);
+    }
+    if (K > 0.0)
+      for (std::uint32_t i = 0; i < n; ++i) {
+        const auto b0 = body.vol_start[i], b1 = body.vol_start[i + 1];
+        if (b0 == b1) continue;
+        const double c = K * body.volume[i];
+        Vec3 gi = Vec3::Zero();
+        for (auto k = b0; k < b1; ++k) gi -= body.vol_g[k];
+        auto node = [&](std::uint32_t k) { return k == b1 ? i : body.vol_nb[k]; };
+        auto gvec = [&](std::uint32_t k) -> Vec3 { return k == b1 ? gi : body.vol_g[k]; };
+        for (auto a = b0; a <= b1; ++a)
+          for (auto b = b0; b <= b1; ++b) add_block(node(a), node(b), c * gvec(a) * gvec(b).transpose());
+      }
+    Eigen::SparseMatrix<double> A(nfree, nfree);
+    A.setFromTriplets(trip.begin(), trip.end());
+    return A;
+  };
+  double scale = residual();
+  double first = R.norm();
+  for (rep.newton_iterations = 0; rep.newton_iterations <= o.max_newton; ++rep.newton_iterations) {
+    const double rn = R.norm();
+    rep.residual = scale > 0.0 ? rn / scale : rn;
+    if (rn <= o.tolerance * std::max(scale, 1e-300) || rn == 0.0) {
+      rep.converged = true;
+      break;
+    }
+    if (rep.newton_iterations == o.max_newton) break;
+    if (!(rn < 1e6 * std::max(first, 1e-300))) throw Error("mechanics: the equilibrium iteration diverged");
+    const Eigen::SparseMatrix<double> A = tangent();
+    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
+                             Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>>
+        cg;
+    cg.setTolerance(o.cg_tolerance);
+    cg.setMaxIterations(o.max_cg);
+    cg.compute(A);
+    if (cg.info() != Eigen::Success) throw Error("mechanics: the stiffness matrix cannot be factorised (a free body?)");
+    du = cg.solve(R);
+    rep.cg_iterations += cg.iterations();
+    if (!du.allFinite()) throw Error("mechanics: the linear solve failed (singular stiffness: a body with no supports?)");
+    for (std::size_t i = 0; i < n; ++i)
+      for (int a = 0; a < 3; ++a)
+        if (dof[3 * i + a] >= 0) st.u[i][a] += du[dof[3 * i + a]];
+    scale = residual();
+  }
+  if (rep.converged) st.spring_plastic = plastic_trial;
+  return rep;
+}
+
+double von_mises(const std::array<double, 6>& s) {
+  const double a = s[0] - s[1], b = s[1] - s[2], c = s[2] - s[0];
+  return std::sqrt(0.5 * (a * a + b * b + c * c) + 3.0 * (s[3] * s[3] + s[4] * s[4] + s[5] * s[5]));
+}
+
+ParticleStress particle_stress(const Body& body, const State& st, const std::vector<double>& eth) {
+  const std::size_t n = body.size();
+  ParticleStress out;
+  out.stress.assign(n, {0, 0, 0, 0, 0, 0});
+  out.von_mises.assign(n, 0.0);
+  out.plastic_strain.assign(n, 0.0);
+  // Plastic strain tensor per particle: least squares of nᵀ E n = p/ℓ over its springs (6 unknowns).
+  std::vector<Eigen::Matrix<double, 6, 6>> M(n, Eigen::Matrix<double, 6, 6>::Zero());
+  std::vector<Eigen::Matrix<double, 6, 1>> rhs(n, Eigen::Matrix<double, 6, 1>::Zero());
+  for (std::size_t s = 0; s < body.springs.size(); ++s) {
+    const Spring& sp = body.springs[s];
+    const double f = sp.stiffness * spring_elongation(body, st, eth, s);
+    const Vec3& v = sp.n;
+    const std::array<double, 6> nn{v.x() * v.x(), v.y() * v.y(), v.z() * v.z(), v.y() * v.z(), v.x() * v.z(), v.x() * v.y()};
+    for (auto p : {sp.i, sp.j})
+      for (int c = 0; c < 6; ++c) out.stress[p][c] += 0.5 * f * sp.length * nn[c] / body.volume[p];
+    Eigen::Matrix<double, 6, 1> a;
+    a << nn[0], nn[1], nn[2], 2 * nn[3], 2 * nn[4], 2 * nn[5];
+    const double pe = st.spring_plastic[s] / sp.length;
+    for (auto p : {sp.i, sp.j}) {
+      M[p] += a * a.transpose();
+      rhs[p] += a * pe;
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (body.vol_start[i] != body.vol_start[i + 1]) {
+      const double p = body.volumetric_modulus * volumetric_strain(body, st, eth, i);
+      for (int c = 0; c < 3; ++c) out.stress[i][c] += p;
+    }
+    out.von_mises[i] = von_mises(out.stress[i]);
+    if (rhs[i].squaredNorm() > 0.0) {
+      const Eigen::Matrix<double, 6, 1> e = M[i].completeOrthogonalDecomposition().solve(rhs[i]);
+      const double tr = (e[0] + e[1] + e[2]) / 3.0;
+      const double d2 = (e[0] - tr) * (e[0] - tr) + (e[1] - tr) * (e[1] - tr) + (e[2] - tr) * (e[2] - tr) +
+                        2.0 * (e[3] * e[3] + e[4] * e[4] + e[5] * e[5]);
+      out.plastic_strain[i] = std::sqrt(2.0 / 3.0 * d2);
+    }
+  }
+  return out;
+}
+
+void support_free_body(const std::vector<Vec3>& x, Load& load) {
+  const std::size_t n = x.size();
+  if (n < 3) throw Error("mechanics: a free body needs at least three particles");
+  Vec3 c = Vec3::Zero();
+  for (const auto& p : x) c += p;
+  c /= static_cast<double>(n);
+  std::size_t a = 0, b = 0, d = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if ((x[i] - c).squaredNorm() < (x[a] - c).squaredNorm()) a = i;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (x[i].x() - x[a].x() - 0.1 * std::abs(x[i].y() - x[a].y()) - 0.1 * std::abs(x[i].z() - x[a].z()) >
+        x[b].x() - x[a].x() - 0.1 * std::abs(x[b].y() - x[a].y()) - 0.1 * std::abs(x[b].z() - x[a].z()))
+      b = i;
+    if (x[i].y() - x[a].y() - 0.1 * std::abs(x[i].x() - x[a].x()) - 0.1 * std::abs(x[i].z() - x[a].z()) >
+        x[d].y() - x[a].y() - 0.1 * std::abs(x[d].x() - x[a].x()) - 0.1 * std::abs(x[d].z() - x[a].z()))
+      d = i;
+  }
+  if (a == b || a == d || b == d) throw Error("mechanics: cannot place the supports of a free body");
+  load.fixed[a] = {1, 1, 1};
+  load.fixed[b][1] = load.fixed[b][2] = 1;
+  load.fixed[d][2] = 1;
+}
+
+std::vector<Vec3> remove_rigid_motion(const std::vector<Vec3>& x, const std::vector<Vec3>& u) {
+  const std::size_t n = x.size();
+  std::vector<Vec3> out(u);
+  if (n == 0) return out;
+  Vec3 c = Vec3::Zero(), t = Vec3::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    c += x[i];
+    t += u[i];
+  }
+  c /= static_cast<double>(n);
+  t /= static_cast<double>(n);
+  // u ≈ t + ω × (x − c): normal equations for ω.
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Vec3 b = Vec3::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec3 r = x[i] - c;
+    A += r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose();
+    b += r.cross(u[i] - t);
+  }
+  const Vec3 w = A.completeOrthogonalDecomposition().solve(b);
+  for (std::size_t i = 0; i < n; ++i) out[i] = u[i] - t - w.cross(x[i] - c);
+  return out;
+}
+
+}  // namespace lpbf::mechanics

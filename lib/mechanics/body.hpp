@@ -1,0 +1,141 @@
+// The bonded-particle body of the stress stage: particles joined by central springs, with a many-body
+// volumetric term, under a thermal strain; elastic or elastic–perfectly-plastic; solved for static equilibrium.
+//
+// Model (docs/stress.md):
+//  - Springs join every pair of particles within two bonds of each other (the bonds themselves and the
+//    bonds' neighbours): the beds lpbf builds have 5.8–5.9 touching neighbours per particle, below the 6 that
+//    central forces need for rigidity (Maxwell's count), and a part's bond graph fewer (about 4.3); springs that
+//    reach second neighbours make the network rigid (coordination ~15–20). Stiffness from the affine estimate
+//    k = 6 E V / Σ ℓ² (the starting point, written per particle: k_ij = 6 E (V_i/S_i + V_j/S_j),
+//    S_i = Σ ℓ² over i's springs), times a calibrated factor.
+//  - A central-spring network obeys the Cauchy relation λ = μ (ν = 1/4). A volumetric term per particle,
+//    ½ K_v V_i (ε_v,i − 3 ε_th,i)², with ε_v,i the trace of the least-squares displacement gradient over i's
+//    bonded neighbours (exact for linear fields, zero for rigid rotations), adds K_v to λ only and reaches
+//    ν ∈ [1/4, 1/2). J2 plasticity is volume-preserving, so the volumetric term stays elastic.
+//  - Thermal strain per particle ε_th,i = α (T_i − T_ref,i); a spring's rest length is ℓ (1 + ½(ε_th,i + ε_th,j))
+//    plus its inelastic offset: ℓ₀(1 + α(T̄ − T_s)) of Leclerc & Chams' next step, stress-free at T_s.
+//  - Perfect plasticity per spring (as LAMMPS' bpm/spring/plastic): past a yield elongation c_y σ_y(T̄)/E · ℓ the
+//    rest length follows the spring.
+//  - Equilibrium by Newton iterations on the tangent stiffness, each a conjugate-gradient solve (Eigen) with an
+//    incomplete Cholesky preconditioner; prescribed displacements eliminated.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "particles/neighbours.hpp"
+#include "particles/particles.hpp"
+
+namespace lpbf::mechanics {
+
+// The micro-parameters, as factors of the dense material's E (so one calibration serves any E).
+struct ModelParameters {
+  double youngs_modulus = 0.0;     // Pa, the material's
+  double spring_factor = 1.0;      // c_E: spring stiffness over the affine estimate
+  double volumetric_ratio = 0.0;   // K_v / E of the volumetric term
+  double yield_factor = 1.0;       // c_y: a spring yields at elongation c_y σ_y(T̄) / E · ℓ
+};
+
+struct Spring {
+  std::uint32_t i = 0, j = 0;
+  Vec3 n = Vec3::UnitX();  // unit vector i -> j (reference configuration)
+  double length = 0.0;     // m
+  double stiffness = 0.0;  // N/m
+  bool bond = false;       // a bond itself (true) or a second-neighbour spring
+};
+
+struct Body {
+  std::vector<double> volume;  // m^3, cell volume of each particle
+  std::vector<Spring> springs;
+  // Volumetric strain operator: ε_v,i = Σ_k g[k] · (u[nb[k]] − u[i]) for k in [vol_start[i], vol_start[i+1]).
+  std::vector<std::uint32_t> vol_start, vol_nb;
+  std::vector<Vec3> vol_g;
+  double volumetric_modulus = 0.0;  // Pa, K_v
+  double youngs_modulus = 0.0;      // Pa, the target E (scales the yield elongation)
+  double yield_factor = 1.0;
+  std::size_t size() const { return volume.size(); }
+};
+
+// Builds the body: springs over the bond graph's one- and two-bond neighbours (periodic images through box),
+// the volumetric operator over each particle's bonds (its two-bond neighbourhood where the bonds alone span
+// fewer than three dimensions; none where that fails too).
+Body build_body(const std::vector<Vec3>& position, const std::vector<double>& volume, const PeriodicBox& box,
+                const std::vector<std::array<std::uint32_t, 2>>& bonds, const ModelParameters& parameters);
+
+// Rescales an existing body's stiffnesses to new parameters (calibration iterations reuse the geometry).
+void set_parameters(Body& body, const ModelParameters& parameters);
+
+// What the solver carries between increments (and the stress stage between layers).
+struct State {
+  std::vector<Vec3> u;                     // m, displacement of each particle
+  std::vector<double> spring_offset;       // m, per spring: stress-free elongation at birth
+  std::vector<double> spring_plastic;      // m, per spring: plastic elongation
+  std::vector<double> volumetric_offset;   // per particle: stress-free volumetric strain at birth
+  void reset(const Body& body);            // zero everything, sized for the body
+};
+
+// The load of one equilibrium: thermal strain and temperature per particle, prescribed displacements.
+struct Load {
+  std::vector<double> thermal_strain;  // ε_th,i
+  std::vector<double> temperature;     // K, for the temperature-dependent yield stress
+  std::vector<std::array<std::uint8_t, 3>> fixed;  // per particle and axis: displacement prescribed
+  std::vector<Vec3> prescribed;                     // m, its value where fixed (empty: zero)
+};
+
+struct SolveOptions {
+  double tolerance = 1e-8;      // Newton: residual force norm over internal force norm
+  int max_newton = 60;
+  double cg_tolerance = 1e-10;  // relative residual of each linear solve
+  int max_cg = 20000;
+  std::function<double(double)> yield_stress;  // Pa at T (K); empty: elastic
+};
+
+struct SolveReport {
+  int newton_iterations = 0;
+  long cg_iterations = 0;
+  double residual = 0.0;  // final relative residual
+  bool converged = false;
+  std::size_t yielding = 0;  // springs at their yield elongation
+};
+
+// One equilibrium under `load`, from the state's displacements; commits the plastic elongations. Throws
+// lpbf::Error when the system is singular (a free body without supports) or the iteration diverges.
+SolveReport solve(const Body& body, State& state, const Load& load, const SolveOptions& options);
+
+// Forces on each particle (−∂W/∂u; a fixed particle's is minus its support reaction) with the springs' return
+// mapping from the committed plastic state; optionally the trial plastic elongations and which springs yield.
+// Returns the norm of the internal forces.
+double internal_forces(const Body& body, const State& state, const Load& load, const SolveOptions& options,
+                       std::vector<Vec3>& forces, std::vector<double>* plastic_trial = nullptr,
+                       std::vector<std::uint8_t>* yielded = nullptr, std::size_t* yielding = nullptr);
+
+// Elastic elongation of spring s in the state under the thermal strains (before any return mapping).
+double spring_elongation(const Body& body, const State& state, const std::vector<double>& thermal_strain,
+                         std::size_t s);
+// Elastic volumetric strain of particle i.
+double volumetric_strain(const Body& body, const State& state, const std::vector<double>& thermal_strain,
+                         std::size_t i);
+
+// Per-particle results: stress by the virial over the cell volume (Voigt xx, yy, zz, yz, xz, xy; tension
+// positive), von Mises, and the equivalent plastic strain of the springs' plastic elongations (a least-squares
+// strain tensor per particle, √(2/3 e':e')).
+struct ParticleStress {
+  std::vector<std::array<double, 6>> stress;
+  std::vector<double> von_mises;
+  std::vector<double> plastic_strain;
+};
+ParticleStress particle_stress(const Body& body, const State& state, const std::vector<double>& thermal_strain);
+
+double von_mises(const std::array<double, 6>& s);
+
+// Supports that remove the six rigid-body modes of a free body and nothing else (3-2-1): the particle nearest
+// the centroid fixed in x, y, z; the one farthest from it along x fixed in y and z; the one farthest along y
+// fixed in z. Sets load.fixed for them.
+void support_free_body(const std::vector<Vec3>& position, Load& load);
+
+// The rigid-body motion (translation + small rotation) closest to u in least squares, subtracted: what is left
+// is the distortion.
+std::vector<Vec3> remove_rigid_motion(const std::vector<Vec3>& position, const std::vector<Vec3>& u);
+
+}  // namespace lpbf::mechanics
