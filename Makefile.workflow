@@ -40,7 +40,8 @@ validation: build
 #   reference    the paper's reference problem (reference.mk)    -> runs/reference/
 #   reference-diameter the same with the spot size read as a diameter (R = 30 µm)
 #   tracks       single tracks against measured melt pools (tracks.mk; make -j) -> runs/tracks/ (tracks-calibrate first)
-WORKFLOWS := print sweep reference reference-radius reference-diameter tracks
+#   stress-validation the stress stage against closed forms and CalculiX (stress.mk) -> runs/stress-validation/
+WORKFLOWS := print sweep reference reference-radius reference-diameter tracks stress-validation
 .PHONY: $(WORKFLOWS)
 $(WORKFLOWS): build
 	$(MAKE) -f $(firstword $(MAKEFILE_LIST)) $@-run

@@ -5,6 +5,7 @@
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <numeric>
 #include <string>
@@ -34,6 +35,67 @@ bool gradient_weights(const std::vector<Vec3>& branch, std::vector<Vec3>& g) {
 }
 
 }  // namespace
+
+std::vector<std::uint8_t> held_particles(std::size_t n, const std::vector<std::array<std::uint32_t, 2>>& bonds) {
+  std::vector<std::uint8_t> alive(n, 1);
+  std::vector<std::vector<std::uint32_t>> adj(n);
+  for (const auto& b : bonds) {
+    adj[b[0]].push_back(b[1]);
+    adj[b[1]].push_back(b[0]);
+  }
+  std::vector<std::uint32_t> reach;
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      if (!alive[i]) continue;
+      reach.clear();
+      for (auto j : adj[i]) {
+        if (!alive[j]) continue;
+        reach.push_back(j);
+        for (auto k : adj[j])
+          if (alive[k] && k != i) reach.push_back(k);
+      }
+      std::sort(reach.begin(), reach.end());
+      if (std::unique(reach.begin(), reach.end()) - reach.begin() < 3) {
+        alive[i] = 0;
+        changed = true;
+      }
+    }
+  }
+  return alive;
+}
+
+std::vector<std::int32_t> pieces(std::size_t n, const std::vector<std::array<std::uint32_t, 2>>& bonds,
+                                 const std::vector<std::uint8_t>& alive, std::vector<std::size_t>* sizes) {
+  std::vector<std::vector<std::uint32_t>> adj(n);
+  for (const auto& b : bonds)
+    if (alive[b[0]] && alive[b[1]]) {
+      adj[b[0]].push_back(b[1]);
+      adj[b[1]].push_back(b[0]);
+    }
+  std::vector<std::int32_t> piece(n, -1);
+  if (sizes) sizes->clear();
+  std::int32_t count = 0;
+  for (std::size_t s = 0; s < n; ++s) {
+    if (!alive[s] || piece[s] >= 0) continue;
+    std::vector<std::uint32_t> stack{static_cast<std::uint32_t>(s)};
+    piece[s] = count;
+    std::size_t size = 0;
+    while (!stack.empty()) {
+      const auto i = stack.back();
+      stack.pop_back();
+      ++size;
+      for (auto j : adj[i])
+        if (piece[j] < 0) {
+          piece[j] = count;
+          stack.push_back(j);
+        }
+    }
+    if (sizes) sizes->push_back(size);
+    ++count;
+  }
+  return piece;
+}
 
 void State::reset(const Body& body) {
   u.assign(body.size(), Vec3::Zero());
@@ -186,7 +248,27 @@ double internal_forces(const Body& body, const State& st, const Load& load, cons
   return std::sqrt(scale);
 }
 
+double incremental_energy(const Body& body, const State& st, const Load& load, const SolveOptions& o) {
+  double w = 0.0;
+  for (std::size_t s = 0; s < body.springs.size(); ++s) {
+    const Spring& sp = body.springs[s];
+    const double et = spring_elongation(body, st, load.thermal_strain, s);
+    const auto m = return_map(body, sp, et, load, o);
+    // Past yield the energy grows linearly: k e_y |e_t| − ½ k e_y² (equal value and slope at |e_t| = e_y).
+    w += m.yielded ? sp.stiffness * (std::abs(m.e) * std::abs(et) - 0.5 * m.e * m.e) : 0.5 * sp.stiffness * et * et;
+  }
+  const double K = body.volumetric_modulus;
+  if (K > 0.0)
+    for (std::size_t i = 0; i < body.size(); ++i) {
+      if (body.vol_start[i] == body.vol_start[i + 1]) continue;
+      const double v = volumetric_strain(body, st, load.thermal_strain, i);
+      w += 0.5 * K * body.volume[i] * v * v;
+    }
+  return w;
+}
+
 SolveReport solve(const Body& body, State& st, const Load& load, const SolveOptions& o) {
+  const double yield_tangent = getenv("YT") ? atof(getenv("YT")) : 0.3;
   const std::size_t n = body.size();
   if (st.u.size() != n || st.spring_offset.size() != body.springs.size())
     throw Error("mechanics: the state does not belong to this body");
@@ -239,7 +321,7 @@ SolveReport solve(const Body& body, State& st, const Load& load, const SolveOpti
     for (std::size_t s = 0; s < body.springs.size(); ++s) {
       const Spring& sp = body.springs[s];
       // A yielding spring has no stiffness along its flow; a small fraction keeps the matrix definite.
-      const double k = yielded[s] ? 1e-4 * sp.stiffness : sp.stiffness;
+      const double k = yielded[s] ? yield_tangent * sp.stiffness : sp.stiffness;
       const Eigen::Matrix3d m = k * sp.n * sp.n.transpose();
       add_block(sp.i, sp.i, m);
       add_block(sp.j, sp.j, m);
@@ -258,6 +340,13 @@ SolveReport solve(const Body& body, State& st, const Load& load, const SolveOpti
         for (auto a = b0; a <= b1; ++a)
           for (auto b = b0; b <= b1; ++b) add_block(node(a), node(b), c * gvec(a) * gvec(b).transpose());
       }
+    // A floor on the diagonal (1e-12 of its mean) keeps a degree of freedom no spring holds from breaking the
+    // factorisation; it moves nothing that is held.
+    std::vector<double> diag(static_cast<std::size_t>(nfree), 0.0);
+    for (const auto& t : trip)
+      if (t.row() == t.col()) diag[static_cast<std::size_t>(t.row())] += t.value();
+    const double mean = std::accumulate(diag.begin(), diag.end(), 0.0) / nfree;
+    for (int r = 0; r < nfree; ++r) trip.emplace_back(r, r, 1e-12 * mean);
     Eigen::SparseMatrix<double> A(nfree, nfree);
     A.setFromTriplets(trip.begin(), trip.end());
     return A;
@@ -266,6 +355,7 @@ SolveReport solve(const Body& body, State& st, const Load& load, const SolveOpti
   double first = R.norm();
   for (rep.newton_iterations = 0; rep.newton_iterations <= o.max_newton; ++rep.newton_iterations) {
     const double rn = R.norm();
+    if (getenv("LPBF_DEBUG_NEWTON")) fprintf(stderr, "newton %d res %.3e yielding %zu\n", rep.newton_iterations, rn / scale, rep.yielding);
     rep.residual = scale > 0.0 ? rn / scale : rn;
     if (rn <= o.tolerance * std::max(scale, 1e-300) || rn == 0.0) {
       rep.converged = true;
@@ -273,20 +363,72 @@ SolveReport solve(const Body& body, State& st, const Load& load, const SolveOpti
     }
     if (rep.newton_iterations == o.max_newton) break;
     if (!(rn < 1e6 * std::max(first, 1e-300))) throw Error("mechanics: the equilibrium iteration diverged");
+    auto tt0 = std::chrono::steady_clock::now();
     const Eigen::SparseMatrix<double> A = tangent();
+    auto tt1 = std::chrono::steady_clock::now();
     Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
                              Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>>
         cg;
-    cg.setTolerance(o.cg_tolerance);
+    // Inexact Newton (Eisenstat & Walker 1996): each linear solve only as tight as the outer residual needs.
+    const double forcing = std::clamp(0.1 * rn / std::max(scale, 1e-300), o.cg_tolerance, 1e-3);
+    cg.setTolerance(forcing);
     cg.setMaxIterations(o.max_cg);
     cg.compute(A);
-    if (cg.info() != Eigen::Success) throw Error("mechanics: the stiffness matrix cannot be factorised (a free body?)");
-    du = cg.solve(R);
-    rep.cg_iterations += cg.iterations();
+    if (cg.info() == Eigen::Success) {
+      du = cg.solve(R);
+      rep.cg_iterations += cg.iterations();
+      if (getenv("LPBF_DEBUG_NEWTON")) fprintf(stderr, " ic cg %ld err %.2e\n", (long)cg.iterations(), cg.error());
+    } else {  // incomplete Cholesky broke down: Jacobi
+      Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> jacobi;
+      jacobi.setTolerance(forcing);
+      jacobi.setMaxIterations(10 * o.max_cg);
+      jacobi.compute(A);
+      du = jacobi.solve(R);
+      rep.cg_iterations += jacobi.iterations();
+      if (getenv("LPBF_DEBUG_NEWTON")) fprintf(stderr, " jacobi cg %ld\n", (long)jacobi.iterations());
+    }
+    auto tt2 = std::chrono::steady_clock::now();
+    if (getenv("LPBF_DEBUG_NEWTON")) fprintf(stderr, " assemble %.3f solve %.3f\n", std::chrono::duration<double>(tt1-tt0).count(), std::chrono::duration<double>(tt2-tt1).count());
     if (!du.allFinite()) throw Error("mechanics: the linear solve failed (singular stiffness: a body with no supports?)");
-    for (std::size_t i = 0; i < n; ++i)
-      for (int a = 0; a < 3; ++a)
-        if (dof[3 * i + a] >= 0) st.u[i][a] += du[dof[3 * i + a]];
+    // Line search on the incremental energy, which is convex (quadratic springs that turn linear past yield):
+    // the step t where its derivative along du, −R(u + t du)·du, vanishes (bracketed, then regula falsi). Newton
+    // with it cannot cycle between yielded and elastic sets.
+    const std::vector<Vec3> u0 = st.u;
+    auto set_step = [&](double t) {
+      for (std::size_t i = 0; i < n; ++i)
+        for (int a = 0; a < 3; ++a)
+          if (dof[3 * i + a] >= 0) st.u[i][a] = u0[i][a] + t * du[dof[3 * i + a]];
+    };
+    auto derivative = [&](double t) {
+      set_step(t);
+      residual();
+      return -R.dot(du);
+    };
+    const double g0 = -R.dot(du);  // < 0: du descends
+    double t_lo = 0.0, g_lo = g0, t_hi = 1.0, g_hi = derivative(1.0);
+    while (g_hi < 0.0 && t_hi < 64.0) {  // still descending at the full step: go further
+      t_lo = t_hi;
+      g_lo = g_hi;
+      t_hi *= 2.0;
+      g_hi = derivative(t_hi);
+    }
+    double t = t_hi;
+    if (g_hi > 0.0 && g0 < 0.0) {
+      for (int ls = 0; ls < 8; ++ls) {
+        t = t_lo - g_lo * (t_hi - t_lo) / (g_hi - g_lo);
+        if (!(t > t_lo && t < t_hi)) t = 0.5 * (t_lo + t_hi);
+        const double g = derivative(t);
+        if (std::abs(g) < 1e-3 * std::abs(g0)) break;
+        if (g < 0.0) {
+          t_lo = t;
+          g_lo = g;
+        } else {
+          t_hi = t;
+          g_hi = g;
+        }
+      }
+    }
+    set_step(t);
     scale = residual();
   }
   if (rep.converged) st.spring_plastic = plastic_trial;

@@ -63,6 +63,15 @@ struct Body {
 Body build_body(const std::vector<Vec3>& position, const std::vector<double>& volume, const PeriodicBox& box,
                 const std::vector<std::array<std::uint32_t, 2>>& bonds, const ModelParameters& parameters);
 
+// Which particles a central-force network holds: repeatedly drops those with fewer than three one- or two-bond
+// neighbours left (chain ends, dimers: free to swing). 1: held.
+std::vector<std::uint8_t> held_particles(std::size_t n, const std::vector<std::array<std::uint32_t, 2>>& bonds);
+
+// Connected pieces of the bond graph among the `alive` particles: piece index per particle (-1: not alive), and
+// each piece's size.
+std::vector<std::int32_t> pieces(std::size_t n, const std::vector<std::array<std::uint32_t, 2>>& bonds,
+                                 const std::vector<std::uint8_t>& alive, std::vector<std::size_t>* sizes);
+
 // Rescales an existing body's stiffnesses to new parameters (calibration iterations reuse the geometry).
 void set_parameters(Body& body, const ModelParameters& parameters);
 

@@ -63,8 +63,12 @@ TensileResult tensile_test(const Sample& s, int axis, double strain, double grip
   st.reset(s.body);
   TensileResult r;
   std::vector<Vec3> F;
+  std::vector<Vec3> last_step;  // the previous increment's displacement change: the next one's predictor
   for (int k = 1; k <= steps; ++k) {
     const double e = strain * k / steps;
+    const std::vector<Vec3> before = st.u;
+    if (!last_step.empty())
+      for (std::size_t i = 0; i < n; ++i) st.u[i] += last_step[i];
     for (std::size_t i = 0; i < n; ++i)
       if (high[i]) {
         load.fixed[i][axis] = 1;
@@ -72,6 +76,8 @@ TensileResult tensile_test(const Sample& s, int axis, double strain, double grip
       }
     r.report = solve(s.body, st, load, o);
     if (!r.report.converged) throw Error("tensile test: equilibrium not reached");
+    last_step.resize(n);
+    for (std::size_t i = 0; i < n; ++i) last_step[i] = st.u[i] - before[i];
     internal_forces(s.body, st, load, o, F);
     double force = 0.0;
     for (std::size_t i = 0; i < n; ++i)
@@ -155,7 +161,7 @@ Calibration calibrate(Sample& s, const CalibrationTargets& t, double grip,
     set_parameters(s.body, mp);
     const double ey = yield_stress(T) / t.youngs_modulus;
     std::vector<std::array<double, 2>> hist;
-    tensile_test(s, 0, t.plateau_strain * ey, grip, plastic, 16, &hist, T);
+    tensile_test(s, 0, t.plateau_strain * ey, grip, plastic, 10, &hist, T);
     ++c.tests;
     mp.yield_factor = t.yield_stress / hist.back()[1];
     set_parameters(s.body, mp);

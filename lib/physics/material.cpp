@@ -265,6 +265,17 @@ double Material::temperature_from_enthalpy(double h) const {
 
 // --- Loading ------------------------------------------------------------------------------------------
 
+double Material::yield_stress(double T) const {
+  if (yield_table.empty()) return 0.0;
+  if (T <= yield_table.front()[0]) return yield_table.front()[1];
+  if (T >= yield_table.back()[0]) return yield_table.back()[1];
+  std::size_t k = 1;
+  while (yield_table[k][0] < T) ++k;
+  const auto& a = yield_table[k - 1];
+  const auto& b = yield_table[k];
+  return a[1] + (b[1] - a[1]) * (T - a[0]) / (b[0] - a[0]);
+}
+
 Material load_material(const std::filesystem::path& path) {
   toml::table root;
   try {
@@ -311,6 +322,23 @@ Material load_material(const std::filesystem::path& path) {
   m.youngs_modulus = require_number(root, path, "mechanical.youngs_modulus");
   m.poisson_ratio = require_number(root, path, "mechanical.poisson_ratio");
   m.thermal_expansion = require_number(root, path, "mechanical.thermal_expansion");
+  m.relaxation_temperature = optional_number("mechanical.relaxation_temperature", m.solidus);
+  if (!(m.relaxation_temperature > 0.0) || m.relaxation_temperature > m.solidus)
+    fail(path, "mechanical.relaxation_temperature", "must lie in (0, solidus], got " + format_double(m.relaxation_temperature));
+  if (const auto* node = root.at_path("mechanical.yield_stress").node()) {
+    const auto* rows = node->as_array();
+    if (!rows || rows->empty()) fail(path, "mechanical.yield_stress", "must be an array of [T, yield stress] pairs");
+    for (std::size_t i = 0; i < rows->size(); ++i) {
+      const auto* pair = rows->get(i)->as_array();
+      if (!pair || pair->size() != 2 || !pair->get(0)->is_number() || !pair->get(1)->is_number())
+        fail(path, "mechanical.yield_stress", "row " + std::to_string(i + 1) + " is not a [T, yield stress] pair");
+      const double T = pair->get(0)->value<double>().value(), sy = pair->get(1)->value<double>().value();
+      if (!(T > 0.0) || !(sy > 0.0) || (!m.yield_table.empty() && !(T > m.yield_table.back()[0])))
+        fail(path, "mechanical.yield_stress",
+             "row " + std::to_string(i + 1) + ": temperatures must be positive and ascending, stresses positive");
+      m.yield_table.push_back({T, sy});
+    }
+  }
 
   // Consistency of the phase-change data.
   if (!(m.solidus > 0.0)) fail(path, "thermal.solidus", "must be positive, got " + format_double(m.solidus));

@@ -3,6 +3,7 @@
 // solidus and the liquidus, properties are blended linearly in the liquid fraction f_l(T) (linear in T).
 // Sources for every value are comments in the TOML files.
 #pragma once
+#include <array>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -37,6 +38,13 @@ struct Material {
   double youngs_modulus = 0.0;   // Pa, at room temperature
   double poisson_ratio = 0.0;
   double thermal_expansion = 0.0;  // 1/K, mean linear coefficient
+  // Yield stress against temperature ([mechanical] yield_stress = [[T, σ_y], ...], T ascending): piecewise linear,
+  // held at the end values outside the table; empty when the file has none (the stress stage then runs elastic).
+  std::vector<std::array<double, 2>> yield_table;
+  double yield_stress(double T) const;
+  // Above this the stress stage takes the solid as fully relaxed (no stress history starts before the particle
+  // has cooled to it); [mechanical] relaxation_temperature, default the solidus.
+  double relaxation_temperature = 0.0;
   Polynomial density_solid, density_liquid;            // kg/m^3
   Polynomial conductivity_solid, conductivity_liquid;  // W/(m K)
   Polynomial specific_heat_solid, specific_heat_liquid;  // J/(kg K)

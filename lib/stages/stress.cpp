@@ -1,0 +1,796 @@
+// Stage "stress" (see stress.hpp): the body, its calibration, the state carried from the previous layer, the
+// thermal load in increments, the release, the outputs.
+#include "stages/stress.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numbers>
+#include <numeric>
+#include <sstream>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "particles/neighbours.hpp"
+#include "stages/deposit.hpp"
+
+namespace lpbf::stages {
+namespace {
+
+constexpr double pi = std::numbers::pi;
+constexpr int calibration_version = 1;  // bump when the model or the calibration procedure changes
+
+std::uint64_t pair_key(std::int64_t a, std::int64_t b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<std::uint64_t>(a) << 32) ^ static_cast<std::uint64_t>(b) ^
+         (static_cast<std::uint64_t>(a) >> 32) * 0x9E3779B97F4A7C15ull;
+}
+
+double sphere_volume(double r) { return 4.0 / 3.0 * pi * r * r * r; }
+
+PeriodicBox periodic_box(const io::Box& b) {
+  PeriodicBox box;
+  box.lo = b.lo;
+  box.hi = b.hi;
+  box.periodic = b.periodic;
+  return box;
+}
+
+// The body: which particles of the bed, and its bonds (body indices).
+struct Pick {
+  std::vector<std::uint32_t> index;  // bed index of each body particle
+  std::vector<std::array<std::uint32_t, 2>> bonds;
+  std::size_t recorded_bonds = 0;
+  std::vector<double> bond_temperature;  // per body particle: highest solidification temperature of its bonds (0: none)
+  std::vector<std::int32_t> piece;       // connected piece of each body particle (after keep_rigid)
+  std::int32_t pieces = 0;
+};
+
+Pick pick_body(const io::StageFile& bed, double margin) {
+  const Particles& p = bed.particles;
+  const std::size_t n = p.size();
+  std::unordered_map<std::int64_t, std::uint32_t> index_of;
+  index_of.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) index_of[p.id[i]] = static_cast<std::uint32_t>(i);
+  std::vector<std::uint8_t> in(n, 0);
+  std::vector<double> bond_T(n, 0.0);
+  std::vector<std::array<std::uint32_t, 2>> recorded;
+  for (std::size_t b = 0; b < bed.bonds.pairs.size(); ++b) {
+    const auto a = index_of.find(bed.bonds.pairs[b][0]), c = index_of.find(bed.bonds.pairs[b][1]);
+    if (a == index_of.end() || c == index_of.end())
+      throw Error("bond between particles " + std::to_string(bed.bonds.pairs[b][0]) + " and " +
+                  std::to_string(bed.bonds.pairs[b][1]) + " names a particle the bed does not hold");
+    const auto i = a->second, j = c->second;
+    if (p.state[i] == State::molten || p.state[j] == State::molten) continue;  // liquid carries no stress
+    in[i] = in[j] = 1;
+    const double Ts = bed.bonds.solidification_temperature[b];
+    bond_T[i] = std::max(bond_T[i], Ts);
+    bond_T[j] = std::max(bond_T[j], Ts);
+    recorded.push_back({i, j});
+  }
+  if (recorded.empty()) throw Error("the bed holds no bonds between solid particles: nothing carries stress");
+  // The substrate under the part and `margin` around it.
+  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  bool any_part = false;
+  for (std::size_t i = 0; i < n; ++i)
+    if (in[i] && p.state[i] != State::substrate) {
+      lo = lo.cwiseMin(p.position[i]);
+      hi = hi.cwiseMax(p.position[i]);
+      any_part = true;
+    }
+  for (std::size_t i = 0; i < n; ++i) {
+    if (p.state[i] != State::substrate || in[i]) continue;
+    const Vec3& x = p.position[i];
+    if (!any_part || (x.x() >= lo.x() - margin && x.x() <= hi.x() + margin && x.y() >= lo.y() - margin &&
+                      x.y() <= hi.y() + margin))
+      in[i] = 1;
+  }
+  Pick pk;
+  std::vector<std::int64_t> body_of(n, -1);
+  for (std::size_t i = 0; i < n; ++i)
+    if (in[i]) {
+      body_of[i] = static_cast<std::int64_t>(pk.index.size());
+      pk.index.push_back(static_cast<std::uint32_t>(i));
+      pk.bond_temperature.push_back(bond_T[i]);
+    }
+  std::unordered_set<std::uint64_t> seen;
+  auto add = [&](std::uint32_t i, std::uint32_t j) {
+    const auto a = static_cast<std::uint32_t>(body_of[i]), b = static_cast<std::uint32_t>(body_of[j]);
+    if (seen.insert(pair_key(std::min(a, b), std::max(a, b))).second) pk.bonds.push_back({a, b});
+  };
+  for (const auto& b : recorded) add(b[0], b[1]);
+  pk.recorded_bonds = pk.bonds.size();
+  // The substrate is one piece, and joins the consolidated particles it touches (as the thermal network links
+  // them: docs/stress.md).
+  std::vector<Vec3> x;
+  std::vector<double> r;
+  for (auto i : pk.index) {
+    x.push_back(p.position[i]);
+    r.push_back(p.radius[i]);
+  }
+  std::vector<double> d(r);
+  std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
+  const double d50 = 2.0 * d[d.size() / 2];
+  for (const auto& pr : find_neighbour_pairs(x, r, periodic_box(bed.box), 1e-3 * d50)) {
+    const auto i = pk.index[pr.i], j = pk.index[pr.j];
+    const bool si = p.state[i] == State::substrate, sj = p.state[j] == State::substrate;
+    if ((si && sj) || (si && p.state[j] == State::consolidated) || (sj && p.state[i] == State::consolidated)) add(i, j);
+  }
+  return pk;
+}
+
+// Keeps the rigid part of the body: drops, repeatedly, particles held by fewer than three springs (chain ends,
+// dimers: a central-force network leaves them free to swing) and pieces of fewer than `min_piece` particles.
+// Each remaining piece is numbered (pk.piece); those holding none of the lowest particles float (on powder, in a
+// print whose first layer did not fuse to the plate) and get supports of their own. Returns the particles dropped.
+std::size_t keep_rigid(Pick& pk, std::size_t min_piece) {
+  const std::size_t n = pk.index.size();
+  const auto alive = mechanics::held_particles(n, pk.bonds);
+  std::vector<std::size_t> piece_size;
+  const auto piece = mechanics::pieces(n, pk.bonds, alive, &piece_size);
+  std::vector<std::int64_t> new_of(n, -1), renumber(piece_size.size(), -1);
+  Pick out;
+  std::int32_t pieces = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!alive[i] || piece_size[static_cast<std::size_t>(piece[i])] < min_piece) continue;
+    auto& r = renumber[static_cast<std::size_t>(piece[i])];
+    if (r < 0) r = pieces++;
+    new_of[i] = static_cast<std::int64_t>(out.index.size());
+    out.index.push_back(pk.index[i]);
+    out.bond_temperature.push_back(pk.bond_temperature[i]);
+    out.piece.push_back(static_cast<std::int32_t>(r));
+  }
+  out.pieces = pieces;
+  for (std::size_t b = 0; b < pk.bonds.size(); ++b) {
+    const auto a = new_of[pk.bonds[b][0]], c = new_of[pk.bonds[b][1]];
+    if (a < 0 || c < 0) continue;
+    out.bonds.push_back({static_cast<std::uint32_t>(a), static_cast<std::uint32_t>(c)});
+    if (b < pk.recorded_bonds) ++out.recorded_bonds;
+  }
+  const std::size_t dropped = n - out.index.size();
+  pk = std::move(out);
+  if (pk.index.empty()) throw Error("no rigid piece in the bonded body: nothing carries stress");
+  return dropped;
+}
+
+// Supports: the lowest particles clamped (Clamp::bottom), every piece that holds none of them (or every piece,
+// Clamp::none) on 3-2-1 supports of its own. Returns the number of clamped particles; `floating` counts the
+// pieces supported freely.
+std::size_t place_supports(const std::vector<Vec3>& x, const std::vector<std::int32_t>& piece, std::int32_t pieces,
+                           bool clamp_bottom, double band, mechanics::Load& load, std::size_t* floating) {
+  const std::size_t n = x.size();
+  load.fixed.assign(n, {0, 0, 0});
+  std::vector<std::uint8_t> held(static_cast<std::size_t>(pieces), 0);
+  std::size_t clamped = 0;
+  if (clamp_bottom) {
+    double zmin = 1e300;
+    for (const auto& xi : x) zmin = std::min(zmin, xi.z());
+    for (std::size_t i = 0; i < n; ++i)
+      if (x[i].z() < zmin + band) {
+        load.fixed[i] = {1, 1, 1};
+        held[static_cast<std::size_t>(piece[i])] = 1;
+        ++clamped;
+      }
+  }
+  *floating = 0;
+  for (std::int32_t q = 0; q < pieces; ++q) {
+    if (held[static_cast<std::size_t>(q)]) continue;
+    std::vector<Vec3> xs;
+    std::vector<std::size_t> rows;
+    for (std::size_t i = 0; i < n; ++i)
+      if (piece[i] == q) {
+        xs.push_back(x[i]);
+        rows.push_back(i);
+      }
+    mechanics::Load sub;
+    sub.fixed.assign(xs.size(), {0, 0, 0});
+    if (xs.size() < 8)
+      sub.fixed.assign(xs.size(), {1, 1, 1});  // too small to carry stress: held where it is
+    else
+      mechanics::support_free_body(xs, sub);
+    for (std::size_t k = 0; k < rows.size(); ++k) load.fixed[rows[k]] = sub.fixed[k];
+    ++*floating;
+  }
+  return clamped;
+}
+
+// Packing fraction for the cell volumes of powder-born particles: the bed's bulk between the substrate and the
+// layer top (half a median diameter in from each), else of the body's own bounding box.
+double cell_packing(const io::StageFile& bed, const Pick& pk, double d50) {
+  const Particles& p = bed.particles;
+  const double z0 = bed.layer.substrate_top + 0.5 * d50, z1 = bed.layer.top - 0.5 * d50;
+  const bool lateral = (bed.box.hi - bed.box.lo).head<2>().minCoeff() > 0.0;
+  if (lateral && z1 - z0 > d50) {
+    Particles powder;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (p.state[i] != State::substrate) powder.add(p.position[i], p.radius[i], p.mass[i], 300.0, p.state[i], p.id[i]);
+    const double phi = slab_packing(powder, bed.box, z0, z1);
+    if (phi > 0.3 && phi < 0.8) return phi;
+  }
+  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  double v = 0.0;
+  for (auto i : pk.index)
+    if (p.state[i] != State::substrate) {
+      lo = lo.cwiseMin(p.position[i]);
+      hi = hi.cwiseMax(p.position[i]);
+    }
+  lo.array() += d50;
+  hi.array() -= d50;
+  if ((hi - lo).minCoeff() <= 0.0) return 0.6;
+  for (auto i : pk.index)
+    if (p.state[i] != State::substrate && (p.position[i].array() >= lo.array()).all() &&
+        (p.position[i].array() <= hi.array()).all())
+      v += sphere_volume(p.radius[i]);
+  const double phi = v / (hi - lo).prod();
+  return phi > 0.3 && phi < 0.8 ? phi : 0.6;
+}
+
+std::uint64_t fnv(const std::string& s) {
+  std::uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+}  // namespace
+
+BondedBlock bonded_block(const physics::SizeDistribution& psd, const Vec3& size, std::uint64_t seed) {
+  DepositOptions o;
+  o.psd = psd;
+  const double dmax = psd.max_diameter(), d50 = psd.quantile(0.5, physics::SizeBasis::number);
+  const double margin = 3.0 * dmax;
+  o.extent_x = size.x() + 2 * margin;
+  o.extent_y = size.y() + 2 * margin;
+  o.periodic = false;
+  o.layer_thickness = size.z() + 2 * margin;
+  o.substrate_thickness = d50;
+  o.seed = seed;
+  o.overfill = 0.0;
+  const auto dep = deposit(nullptr, o);
+  const Particles& p = dep.bed.particles;
+  BondedBlock b;
+  const Vec3 lo(margin, margin, margin), hi = lo + size;
+  double vs = 0.0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.state[i] == State::substrate) continue;
+    const Vec3& x = p.position[i];
+    if ((x.array() < lo.array()).any() || (x.array() > hi.array()).any()) continue;
+    b.position.push_back(x - lo);
+    b.radius.push_back(p.radius[i]);
+    vs += sphere_volume(p.radius[i]);
+  }
+  b.hi = size;
+  b.packing = vs / size.prod();
+  for (double r : b.radius) b.volume.push_back(sphere_volume(r) / b.packing);
+  PeriodicBox box;
+  box.lo = Vec3::Constant(-1.0);
+  box.hi = Vec3::Constant(1.0);
+  for (const auto& pr : find_neighbour_pairs(b.position, b.radius, box, 1e-3 * d50)) b.bonds.push_back({pr.i, pr.j});
+  // Rattlers and loose ends out: the largest held piece.
+  const auto held = mechanics::held_particles(b.position.size(), b.bonds);
+  std::vector<std::size_t> sizes;
+  const auto piece = mechanics::pieces(b.position.size(), b.bonds, held, &sizes);
+  if (sizes.empty()) throw Error("bonded block: no particle is held by its bonds");
+  const auto big = static_cast<std::int32_t>(std::max_element(sizes.begin(), sizes.end()) - sizes.begin());
+  std::vector<std::int64_t> new_of(b.position.size(), -1);
+  BondedBlock kept;
+  kept.lo = b.lo;
+  kept.hi = b.hi;
+  kept.packing = b.packing;
+  for (std::size_t i = 0; i < b.position.size(); ++i)
+    if (piece[i] == big) {
+      new_of[i] = static_cast<std::int64_t>(kept.position.size());
+      kept.position.push_back(b.position[i]);
+      kept.radius.push_back(b.radius[i]);
+      kept.volume.push_back(b.volume[i]);
+    }
+  for (const auto& bd : b.bonds)
+    if (new_of[bd[0]] >= 0 && new_of[bd[1]] >= 0)
+      kept.bonds.push_back({static_cast<std::uint32_t>(new_of[bd[0]]), static_cast<std::uint32_t>(new_of[bd[1]])});
+  return kept;
+}
+
+mechanics::Sample block_sample(const BondedBlock& b, const mechanics::ModelParameters& mp) {
+  mechanics::Sample s;
+  s.position = b.position;
+  s.lo = b.lo;
+  s.hi = b.hi;
+  PeriodicBox box;
+  box.lo = Vec3::Constant(-1.0);
+  box.hi = Vec3::Constant(1.0);
+  s.body = mechanics::build_body(b.position, b.volume, box, b.bonds, mp);
+  return s;
+}
+
+std::string calibration_json(const mechanics::Calibration& c) {
+  nlohmann::json j;
+  j["version"] = calibration_version;
+  j["youngs_modulus_Pa"] = c.parameters.youngs_modulus;
+  j["spring_factor"] = c.parameters.spring_factor;
+  j["volumetric_ratio"] = c.parameters.volumetric_ratio;
+  j["yield_factor"] = c.parameters.yield_factor;
+  j["measured_youngs_modulus_Pa"] = c.youngs_modulus;
+  j["measured_poisson_ratio"] = c.poisson_ratio;
+  j["poisson_floor"] = c.poisson_floor;
+  j["poisson_reached"] = c.poisson_reached;
+  j["plateau_stress_Pa"] = c.plateau_stress;
+  j["plateau_slope"] = c.plateau_slope;
+  j["sample_particles"] = c.particles;
+  j["sample_springs"] = c.springs;
+  j["tensile_tests"] = c.tests;
+  return j.dump(1);
+}
+
+mechanics::Calibration calibration_from_json(const std::string& text, const std::string& where) {
+  mechanics::Calibration c;
+  try {
+    const auto j = nlohmann::json::parse(text);
+    if (j.at("version").get<int>() != calibration_version)
+      throw Error(where + ": a calibration of another model version (" + std::to_string(j.at("version").get<int>()) +
+                  ", this lpbf makes " + std::to_string(calibration_version) + ")");
+    c.parameters.youngs_modulus = j.at("youngs_modulus_Pa").get<double>();
+    c.parameters.spring_factor = j.at("spring_factor").get<double>();
+    c.parameters.volumetric_ratio = j.at("volumetric_ratio").get<double>();
+    c.parameters.yield_factor = j.at("yield_factor").get<double>();
+    c.youngs_modulus = j.value("measured_youngs_modulus_Pa", 0.0);
+    c.poisson_ratio = j.value("measured_poisson_ratio", 0.0);
+    c.poisson_floor = j.value("poisson_floor", 0.0);
+    c.poisson_reached = j.value("poisson_reached", true);
+    c.plateau_stress = j.value("plateau_stress_Pa", 0.0);
+    c.plateau_slope = j.value("plateau_slope", 0.0);
+    c.particles = j.value("sample_particles", std::size_t{0});
+    c.springs = j.value("sample_springs", std::size_t{0});
+    c.tests = j.value("tensile_tests", 0);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(where + ": not a stress calibration (" + std::string(e.what()) + ")");
+  }
+  if (!(c.parameters.youngs_modulus > 0.0) || !(c.parameters.spring_factor > 0.0) ||
+      !(c.parameters.volumetric_ratio >= 0.0) || !(c.parameters.yield_factor > 0.0))
+    throw Error(where + ": calibration factors must be positive");
+  return c;
+}
+
+mechanics::Calibration calibrate_for_powder(const std::vector<double>& diameters, const physics::Material& m,
+                                            std::uint64_t seed, const std::string& cache_dir, bool* from_cache) {
+  if (diameters.empty()) throw Error("calibration: no powder particles to take the size distribution from");
+  // The powder's sizes as 24 classes (number fractions).
+  const auto [dmin_it, dmax_it] = std::minmax_element(diameters.begin(), diameters.end());
+  const double dmin = *dmin_it, dmax = *dmax_it;
+  std::vector<double> centres, counts;
+  if (dmax - dmin < 1e-3 * dmax) {
+    centres = {dmin};
+    counts = {1.0};
+  } else {
+    const int bins = 24;
+    counts.assign(bins, 0.0);
+    for (int k = 0; k < bins; ++k) centres.push_back(dmin + (k + 0.5) * (dmax - dmin) / bins);
+    for (double d : diameters) counts[std::min(bins - 1, static_cast<int>((d - dmin) / (dmax - dmin) * bins))] += 1.0;
+    for (int k = bins - 1; k >= 0; --k)
+      if (counts[static_cast<std::size_t>(k)] == 0.0) {
+        centres.erase(centres.begin() + k);
+        counts.erase(counts.begin() + k);
+      }
+  }
+  const auto psd = physics::SizeDistribution::from_table(centres, counts,
+                                                         physics::SizeDistribution::Table::number_fraction);
+  const double d50 = psd.quantile(0.5, physics::SizeBasis::number);
+  const Vec3 size = d50 * Vec3(14, 10, 10);
+  std::ostringstream key;
+  key.precision(10);
+  key << "v" << calibration_version << " E" << m.youngs_modulus << " nu" << m.poisson_ratio << " sy"
+      << m.yield_stress(293.0) << " seed" << seed;
+  for (std::size_t k = 0; k < centres.size(); ++k) key << " " << centres[k] << ":" << counts[k];
+  std::filesystem::path cache;
+  if (!cache_dir.empty()) {
+    char name[64];
+    std::snprintf(name, sizeof name, "stress-calibration-%016llx.json", static_cast<unsigned long long>(fnv(key.str())));
+    cache = std::filesystem::path(cache_dir) / name;
+    std::ifstream in(cache);
+    if (in) {
+      std::stringstream text;
+      text << in.rdbuf();
+      try {
+        auto c = calibration_from_json(text.str(), cache.string());
+        if (from_cache) *from_cache = true;
+        return c;
+      } catch (const Error&) {
+        // a stale or damaged cache entry: calibrate again and overwrite it
+      }
+    }
+  }
+  if (from_cache) *from_cache = false;
+  const auto block = bonded_block(psd, size, seed);
+  mechanics::ModelParameters mp;
+  mp.youngs_modulus = m.youngs_modulus;
+  auto sample = block_sample(block, mp);
+  mechanics::CalibrationTargets t;
+  t.youngs_modulus = m.youngs_modulus;
+  t.poisson_ratio = m.poisson_ratio;
+  t.yield_stress = m.yield_stress(293.0);
+  auto c = mechanics::calibrate(sample, t, 1.5 * d50, [&m](double T) { return m.yield_stress(T); }, 293.0);
+  if (!cache.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(cache.parent_path(), ec);
+    if (!ec) {
+      try {
+        AtomicFile out(cache);
+        std::ofstream(out.temp_path()) << calibration_json(c) << "\n";
+        out.commit();
+      } catch (const std::exception&) {
+        // an unwritable cache only costs time
+      }
+    }
+  }
+  return c;
+}
+
+StressResult stress(const io::StageFile& bed, const io::StageFile* previous, const StressOptions& o) {
+  const auto t_start = std::chrono::steady_clock::now();
+  const physics::Material& m = o.material;
+  if (!(m.youngs_modulus > 0.0) || !(m.thermal_expansion > 0.0))
+    throw Error("material " + m.name + ": the stress stage needs its Young's modulus and thermal expansion");
+  if (previous && previous->stage != "stress")
+    throw UsageError("the previous state must be a stress file, got a '" + previous->stage + "' file");
+  const Particles& p = bed.particles;
+  StressResult res;
+  Pick pk = pick_body(bed, o.substrate_margin);
+  res.dropped_particles = keep_rigid(pk, 8);
+  const std::size_t nb = pk.index.size();
+  std::vector<Vec3> x(nb);
+  std::vector<double> diam;
+  for (std::size_t b = 0; b < nb; ++b) {
+    x[b] = p.position[pk.index[b]];
+    if (p.state[pk.index[b]] != State::substrate) diam.push_back(2.0 * p.radius[pk.index[b]]);
+  }
+  if (diam.empty())
+    for (std::size_t b = 0; b < nb; ++b) diam.push_back(2.0 * p.radius[pk.index[b]]);
+  std::vector<double> sorted(diam);
+  std::sort(sorted.begin(), sorted.end());
+  const double d50 = sorted[sorted.size() / 2];
+
+  // Cell volumes.
+  res.cell_packing = cell_packing(bed, pk, d50);
+  const double rho = m.density_solid(293.0);
+  std::vector<double> volume(nb);
+  for (std::size_t b = 0; b < nb; ++b) {
+    const auto i = pk.index[b];
+    volume[b] = p.state[i] == State::substrate && p.mass[i] > 0.0 ? p.mass[i] / rho
+                                                                 : sphere_volume(p.radius[i]) / res.cell_packing;
+  }
+
+  // Calibration: given, the previous layer's, or made (cached) on a block of this powder.
+  if (o.calibration) {
+    res.calibration = *o.calibration;
+  } else if (previous && !previous->mechanics.empty()) {
+    res.calibration = calibration_from_json(previous->mechanics, "the previous stress file");
+  } else {
+    bool cached = false;
+    res.calibration = calibrate_for_powder(diam, m, o.calibration_seed, o.cache_dir, &cached);
+    res.calibrated_here = !cached;
+  }
+  mechanics::ModelParameters mp = res.calibration.parameters;
+  mp.youngs_modulus = m.youngs_modulus;
+  const PeriodicBox box = periodic_box(bed.box);
+  mechanics::Body body = mechanics::build_body(x, volume, box, pk.bonds, mp);
+  res.springs = body.springs.size();
+  res.bonds = pk.bonds.size();
+  if (o.progress) o.progress(0.05);
+
+  // The previous layer's state, by particle id.
+  std::unordered_map<std::int64_t, std::uint32_t> prev_of;
+  const io::PointArray *prev_ref = nullptr, *prev_u = nullptr, *prev_v = nullptr, *prev_in = nullptr;
+  if (previous) {
+    auto get = [&](const char* name, std::size_t cols) -> const io::PointArray* {
+      const auto it = previous->point_data.find(name);
+      if (it == previous->point_data.end() || it->second.columns != cols)
+        throw Error(std::string("the previous stress file has no '") + name + "' array");
+      return &it->second;
+    };
+    prev_ref = get("reference_temperature", 1);
+    prev_u = get("displacement", 3);
+    prev_v = get("volumetric_strain", 1);
+    prev_in = get("in_body", 1);
+    for (std::size_t i = 0; i < previous->particles.size(); ++i)
+      if (prev_in->values[i] > 0.5) prev_of[previous->particles.id[i]] = static_cast<std::uint32_t>(i);
+  }
+  std::optional<double> substrate_ref = o.substrate_reference;
+  if (!substrate_ref && prev_ref)
+    for (const auto& [id, i] : prev_of)
+      if (previous->particles.state[i] == State::substrate && previous->particles.peak_temperature[i] < m.solidus) {
+        substrate_ref = prev_ref->values[i];
+        break;
+      }
+  if (!substrate_ref) {
+    double tmin = 1e300;
+    for (auto i : pk.index)
+      if (p.state[i] == State::substrate) tmin = std::min(tmin, p.temperature[i]);
+    substrate_ref = tmin < 1e300 ? tmin : 293.0;
+  }
+  const double alpha = m.thermal_expansion;
+  std::vector<double> T_ref(nb), T_birth(nb), T_now(nb), v_prev(nb, 0.0);
+  mechanics::State st;
+  st.reset(body);
+  for (std::size_t b = 0; b < nb; ++b) {
+    const auto i = pk.index[b];
+    T_now[b] = o.temperature ? *o.temperature : p.temperature[i];
+    const auto it = prev_of.find(p.id[i]);
+    if (it != prev_of.end()) {
+      const auto q = it->second;
+      T_ref[b] = prev_ref->values[q];
+      T_birth[b] = previous->particles.temperature[q];
+      st.u[b] = Vec3(prev_u->values[3 * q], prev_u->values[3 * q + 1], prev_u->values[3 * q + 2]);
+      v_prev[b] = prev_v->values[q];
+    } else {
+      ++res.born_particles;
+      const bool never_melted = p.peak_temperature[i] < m.solidus;
+      if (p.state[i] == State::substrate && never_melted)
+        T_ref[b] = *substrate_ref;
+      else if (pk.bond_temperature[b] > 0.0)
+        T_ref[b] = std::min(pk.bond_temperature[b], m.relaxation_temperature);
+      else
+        T_ref[b] = never_melted ? *substrate_ref : m.relaxation_temperature;
+      T_birth[b] = T_ref[b];
+    }
+  }
+  std::vector<double> eps_birth(nb), eps_now(nb);
+  for (std::size_t b = 0; b < nb; ++b) {
+    eps_birth[b] = alpha * (T_birth[b] - T_ref[b]);
+    eps_now[b] = alpha * (T_now[b] - T_ref[b]);
+  }
+  // Springs: carried, or born with no elastic elongation in the state at birth.
+  std::unordered_map<std::uint64_t, std::size_t> prev_spring;
+  if (previous)
+    for (std::size_t s = 0; s < previous->springs.pairs.size(); ++s)
+      prev_spring[pair_key(previous->springs.pairs[s][0], previous->springs.pairs[s][1])] = s;
+  for (std::size_t s = 0; s < body.springs.size(); ++s) {
+    const auto& sp = body.springs[s];
+    const auto it = prev_spring.find(pair_key(p.id[pk.index[sp.i]], p.id[pk.index[sp.j]]));
+    if (it != prev_spring.end()) {
+      st.spring_offset[s] = previous->springs.offset[it->second];
+      st.spring_plastic[s] = previous->springs.plastic[it->second];
+    } else {
+      ++res.born_springs;
+      st.spring_offset[s] = mechanics::spring_elongation(body, st, eps_birth, s);
+    }
+  }
+  // Volumetric term: the elastic volumetric strain at birth is the previous layer's (0 for new particles).
+  for (std::size_t b = 0; b < nb; ++b)
+    st.volumetric_offset[b] = mechanics::volumetric_strain(body, st, eps_birth, b) - v_prev[b];
+
+  // Supports.
+  mechanics::Load load;
+  res.clamped_particles =
+      place_supports(x, pk.piece, pk.pieces, o.clamp == Clamp::bottom, 0.5 * d50, load, &res.floating_pieces);
+  load.prescribed = st.u;
+
+  // The thermal load in increments from the state at birth.
+  const bool plastic = o.plasticity && !m.yield_table.empty();
+  mechanics::SolveOptions so;
+  so.tolerance = o.tolerance;
+  if (plastic) so.yield_stress = [&m](double T) { return m.yield_stress(T); };
+  double dT = 0.0;
+  for (std::size_t b = 0; b < nb; ++b) dT = std::max(dT, std::abs(T_now[b] - T_birth[b]));
+  res.increments = plastic ? std::max(1, static_cast<int>(std::ceil(dT / o.max_increment))) : 1;
+  load.thermal_strain.resize(nb);
+  load.temperature.resize(nb);
+  auto run = [&](const mechanics::Body& bd, mechanics::State& s, const mechanics::Load& l) {
+    const auto rep = mechanics::solve(bd, s, l, so);
+    res.newton_iterations += rep.newton_iterations;
+    res.cg_iterations += rep.cg_iterations;
+    res.residual = rep.residual;
+    res.yielding_springs = rep.yielding;
+    if (!rep.converged)
+      throw Error("the stress equilibrium did not converge (relative residual " + std::to_string(rep.residual) + ")");
+  };
+  std::vector<Vec3> last_step;  // the previous increment's displacement change: the next one's predictor
+  for (int k = 1; k <= res.increments; ++k) {
+    const double lam = static_cast<double>(k) / res.increments;
+    const std::vector<Vec3> before = st.u;
+    if (!last_step.empty())
+      for (std::size_t b = 0; b < nb; ++b)
+        if (!load.fixed[b][0] && !load.fixed[b][1] && !load.fixed[b][2]) st.u[b] += last_step[b];
+    for (std::size_t b = 0; b < nb; ++b) {
+      load.thermal_strain[b] = eps_birth[b] + lam * (eps_now[b] - eps_birth[b]);
+      load.temperature[b] = T_birth[b] + lam * (T_now[b] - T_birth[b]);
+    }
+    run(body, st, load);
+    last_step.resize(nb);
+    for (std::size_t b = 0; b < nb; ++b) last_step[b] = st.u[b] - before[b];
+    if (o.progress) o.progress(0.05 + 0.85 * lam);
+  }
+
+  // Release: the part without the substrate, free, from the clamped state.
+  std::vector<std::uint32_t> out_body(nb);  // body index of each output body particle
+  std::iota(out_body.begin(), out_body.end(), 0u);
+  mechanics::Body* final_body = &body;
+  mechanics::State* final_state = &st;
+  std::vector<double> final_eps = eps_now;
+  mechanics::Body part_body;
+  mechanics::State part_state;
+  if (o.release) {
+    std::vector<std::int64_t> part_of(nb, -1);
+    std::vector<std::uint32_t> keep;
+    for (std::size_t b = 0; b < nb; ++b)
+      if (p.state[pk.index[b]] != State::substrate) {
+        part_of[b] = static_cast<std::int64_t>(keep.size());
+        keep.push_back(static_cast<std::uint32_t>(b));
+      }
+    if (keep.size() < 3) throw Error("--release: the bed holds no part above the substrate");
+    std::vector<Vec3> xp;
+    std::vector<double> vp, ep(keep.size());
+    for (std::size_t k = 0; k < keep.size(); ++k) {
+      xp.push_back(x[keep[k]]);
+      vp.push_back(volume[keep[k]]);
+      ep[k] = eps_now[keep[k]];
+    }
+    std::vector<std::array<std::uint32_t, 2>> bp;
+    for (const auto& bd : pk.bonds)
+      if (part_of[bd[0]] >= 0 && part_of[bd[1]] >= 0)
+        bp.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
+    part_body = mechanics::build_body(xp, vp, box, bp, mp);
+    part_state.reset(part_body);
+    for (std::size_t k = 0; k < keep.size(); ++k) part_state.u[k] = st.u[keep[k]];
+    std::unordered_map<std::uint64_t, std::size_t> clamped_spring;
+    for (std::size_t s = 0; s < body.springs.size(); ++s)
+      clamped_spring[pair_key(body.springs[s].i, body.springs[s].j)] = s;
+    for (std::size_t s = 0; s < part_body.springs.size(); ++s) {
+      const auto& sp = part_body.springs[s];
+      const auto it = clamped_spring.find(pair_key(keep[sp.i], keep[sp.j]));
+      if (it != clamped_spring.end()) {
+        part_state.spring_offset[s] = st.spring_offset[it->second];
+        part_state.spring_plastic[s] = st.spring_plastic[it->second];
+      } else {  // a spring that joined two part particles through the substrate: gone with it
+        part_state.spring_offset[s] = mechanics::spring_elongation(part_body, part_state, ep, s);
+      }
+    }
+    for (std::size_t k = 0; k < keep.size(); ++k) {
+      const double v_clamped = mechanics::volumetric_strain(body, st, eps_now, keep[k]);
+      part_state.volumetric_offset[k] = mechanics::volumetric_strain(part_body, part_state, ep, k) - v_clamped;
+    }
+    mechanics::Load pl;
+    {
+      std::vector<std::size_t> sizes;
+      const auto piece = mechanics::pieces(keep.size(), bp, std::vector<std::uint8_t>(keep.size(), 1), &sizes);
+      std::size_t floating = 0;
+      place_supports(xp, piece, static_cast<std::int32_t>(sizes.size()), false, 0.0, pl, &floating);
+    }
+    pl.prescribed = part_state.u;
+    pl.thermal_strain = ep;
+    pl.temperature.resize(keep.size());
+    for (std::size_t k = 0; k < keep.size(); ++k) pl.temperature[k] = T_now[keep[k]];
+    const auto before = part_state.u;
+    run(part_body, part_state, pl);
+    std::vector<Vec3> du(keep.size());
+    for (std::size_t k = 0; k < keep.size(); ++k) du[k] = part_state.u[k] - before[k];
+    const auto dist = mechanics::remove_rigid_motion(xp, du);
+    double mx = 0.0, ss = 0.0;
+    for (const auto& v : dist) {
+      mx = std::max(mx, v.norm());
+      ss += v.squaredNorm();
+    }
+    res.distortion_after_release = mx;
+    res.rms_distortion_after_release = std::sqrt(ss / static_cast<double>(dist.size()));
+    out_body = keep;
+    final_body = &part_body;
+    final_state = &part_state;
+    final_eps = ep;
+  }
+  if (o.progress) o.progress(0.95);
+
+  // Outputs.
+  const auto ps = mechanics::particle_stress(*final_body, *final_state, final_eps);
+  res.bed = bed;
+  io::StageFile& out = res.bed;
+  out.stage = "stress";
+  out.point_data.clear();
+  std::vector<std::int64_t> row_of(p.size(), -1);  // output body index of each bed particle
+  for (std::size_t k = 0; k < out_body.size(); ++k) row_of[pk.index[out_body[k]]] = static_cast<std::int64_t>(k);
+  if (o.release) {  // the part alone, off the plate
+    std::vector<std::size_t> keep;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (row_of[i] >= 0) keep.push_back(i);
+    std::vector<std::int64_t> kept_rows;
+    for (auto i : keep) kept_rows.push_back(row_of[i]);
+    out.particles.keep(keep);
+    row_of = kept_rows;
+    std::unordered_set<std::int64_t> ids(out.particles.id.begin(), out.particles.id.end());
+    io::Bonds kept;
+    for (std::size_t b = 0; b < bed.bonds.pairs.size(); ++b)
+      if (ids.count(bed.bonds.pairs[b][0]) && ids.count(bed.bonds.pairs[b][1])) {
+        kept.pairs.push_back(bed.bonds.pairs[b]);
+        kept.solidification_temperature.push_back(bed.bonds.solidification_temperature[b]);
+      }
+    out.bonds = kept;
+  }
+  const std::size_t n_out = out.particles.size();
+  auto array = [&](const char* name, std::size_t cols, const char* unit) -> io::PointArray& {
+    auto& a = out.point_data[name];
+    a.columns = cols;
+    a.unit = unit;
+    a.values.assign(n_out * cols, 0.0);
+    return a;
+  };
+  auto& a_stress = array("stress", 6, "Pa");
+  auto& a_vm = array("von_mises", 1, "Pa");
+  auto& a_u = array("displacement", 3, "m");
+  auto& a_ep = array("plastic_strain", 1, "");
+  auto& a_ref = array("reference_temperature", 1, "K");
+  auto& a_v = array("volumetric_strain", 1, "");
+  auto& a_in = array("in_body", 1, "");
+  if (o.temperature)
+    for (auto& T : out.particles.temperature) T = *o.temperature;
+  double vm_sum = 0.0, vol_sum = 0.0;
+  std::size_t n_part = 0;
+  double zlo = 1e300, zhi = -1e300;
+  for (std::size_t i = 0; i < n_out; ++i) {
+    const auto k = row_of[i];
+    if (k < 0) continue;
+    const auto b = out_body[static_cast<std::size_t>(k)];
+    const auto kk = static_cast<std::size_t>(k);
+    for (int c = 0; c < 6; ++c) a_stress.values[6 * i + c] = ps.stress[kk][static_cast<std::size_t>(c)];
+    a_vm.values[i] = ps.von_mises[kk];
+    for (int c = 0; c < 3; ++c) a_u.values[3 * i + c] = final_state->u[kk][c];
+    a_ep.values[i] = ps.plastic_strain[kk];
+    a_ref.values[i] = T_ref[b];
+    a_v.values[i] = mechanics::volumetric_strain(*final_body, *final_state, final_eps, kk);
+    a_in.values[i] = 1.0;
+    res.max_displacement = std::max(res.max_displacement, final_state->u[kk].norm());
+    if (out.particles.state[i] == State::substrate) {
+      ++res.substrate_particles;
+      continue;
+    }
+    ++n_part;
+    const double w = final_body->volume[kk];
+    res.max_von_mises = std::max(res.max_von_mises, ps.von_mises[kk]);
+    res.max_plastic_strain = std::max(res.max_plastic_strain, ps.plastic_strain[kk]);
+    vm_sum += w * ps.von_mises[kk];
+    for (int c = 0; c < 6; ++c) res.mean_stress[static_cast<std::size_t>(c)] += w * ps.stress[kk][static_cast<std::size_t>(c)];
+    vol_sum += w;
+    zlo = std::min(zlo, out.particles.position[i].z());
+    zhi = std::max(zhi, out.particles.position[i].z());
+  }
+  res.body_particles = out_body.size();
+  res.part_particles = n_part;
+  if (vol_sum > 0.0) {
+    res.mean_von_mises = vm_sum / vol_sum;
+    for (auto& c : res.mean_stress) c /= vol_sum;
+    // Stress against height: bins of one median diameter.
+    const int bins = std::max(1, static_cast<int>(std::ceil((zhi - zlo) / d50)));
+    res.profile.assign(static_cast<std::size_t>(bins), {});
+    for (int k = 0; k < bins; ++k) res.profile[static_cast<std::size_t>(k)].z = zlo + (k + 0.5) * d50;
+    for (std::size_t i = 0; i < n_out; ++i) {
+      if (row_of[i] < 0 || out.particles.state[i] == State::substrate) continue;
+      const int k = std::min(bins - 1, static_cast<int>((out.particles.position[i].z() - zlo) / d50));
+      auto& row = res.profile[static_cast<std::size_t>(k)];
+      ++row.particles;
+      for (int c = 0; c < 6; ++c) row.stress[static_cast<std::size_t>(c)] += a_stress.values[6 * i + c];
+      row.von_mises += a_vm.values[i];
+    }
+    for (auto& row : res.profile)
+      if (row.particles) {
+        for (auto& c : row.stress) c /= static_cast<double>(row.particles);
+        row.von_mises /= static_cast<double>(row.particles);
+      }
+  }
+  // The state for the next layer.
+  out.springs = {};
+  for (std::size_t s = 0; s < final_body->springs.size(); ++s) {
+    const auto& sp = final_body->springs[s];
+    out.springs.pairs.push_back({p.id[pk.index[out_body[sp.i]]], p.id[pk.index[out_body[sp.j]]]});
+    out.springs.offset.push_back(final_state->spring_offset[s]);
+    out.springs.plastic.push_back(final_state->spring_plastic[s]);
+  }
+  out.mechanics = calibration_json(res.calibration);
+  res.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  if (o.progress) o.progress(1.0);
+  return res;
+}
+
+}  // namespace lpbf::stages

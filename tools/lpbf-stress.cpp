@@ -1,0 +1,177 @@
+// lpbf-stress: residual stress, distortion and stiffness of the printed part from its bonded particles
+// (lib/stages/stress.hpp; the model in lib/mechanics, docs/stress.md). Any stage file with bonds is input;
+// in a print it runs after each layer's cooling with --previous the layer before's stress file.
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+
+#include "cli/tool.hpp"
+#include "core/atomic_file.hpp"
+#include "core/error.hpp"
+#include "io/stage_file.hpp"
+#include "physics/material.hpp"
+#include "stages/stress.hpp"
+
+namespace fs = std::filesystem;
+using namespace lpbf;
+
+namespace {
+
+std::string default_cache_dir() {
+  if (const char* d = std::getenv("LPBF_CACHE_DIR"); d && *d) return d;
+  if (const char* d = std::getenv("XDG_CACHE_HOME"); d && *d) return std::string(d) + "/lpbf";
+  if (const char* d = std::getenv("HOME"); d && *d) return std::string(d) + "/.cache/lpbf";
+  return {};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::Tool tool("stress", "Residual stress, distortion and stiffness of the printed part from its bonded particles");
+  auto& app = tool.app();
+  std::string input, output, previous_path, material_name, clamp = "bottom", plasticity = "perfect", calibration_path,
+                                                         profile_path, cache_dir = default_cache_dir();
+  double temperature = 0.0, margin = 0.2e-3, substrate_T = 0.0, max_increment = 500.0, tolerance = 1e-5;
+  bool release = false, no_cache = false;
+  app.add_option("BED", input, "A stage file with bonds (in a print: the cooled bed of the layer)")->required();
+  app.add_option("-o,--output", output, "The stress file (.vtkhdf, stage 'stress')")->required();
+  app.add_option("--previous", previous_path,
+                 "The previous layer's stress file: its displacements, springs and plastic state carry on");
+  cli::add_quantity(app, "--temperature", temperature, units::temperature,
+                    "Every particle at this uniform temperature (default: the bed's temperatures)");
+  app.add_option("--clamp", clamp, "bottom: the body's lowest particles fixed; none: a free body")
+      ->check(CLI::IsMember({"bottom", "none"}))
+      ->capture_default_str();
+  app.add_flag("--release", release, "Then cut the part from the plate, let it spring back, report the distortion");
+  app.add_option("--plasticity", plasticity, "perfect: elastic-perfectly-plastic springs; none: elastic")
+      ->check(CLI::IsMember({"perfect", "none"}))
+      ->capture_default_str();
+  app.add_option("--material", material_name, "Material name or TOML file (default: the bed's)");
+  app.add_option("--calibration", calibration_path,
+                 "Use this calibration (JSON, as a report's 'calibration' or the cache writes) instead of making one");
+  app.add_option("--cache-dir", cache_dir, "Where calibrations are cached ($LPBF_CACHE_DIR, else ~/.cache/lpbf)")
+      ->capture_default_str();
+  app.add_flag("--no-cache", no_cache, "Neither read nor write the calibration cache");
+  app.add_option("--profile", profile_path, "Also write the part's stress against height (CSV)");
+  cli::add_quantity(app, "--substrate-margin", margin, units::length,
+                    "Substrate kept beyond the part's footprint on each side");
+  cli::add_quantity(app, "--substrate-temperature", substrate_T, units::temperature,
+                    "Stress-free temperature of the plate (default: its coldest particle in the first layer)");
+  cli::add_quantity(app, "--max-increment", max_increment, units::temperature,
+                    "Largest temperature change of one load increment (plasticity)");
+  app.add_option("--tolerance", tolerance, "Equilibrium: residual force over internal force")->capture_default_str();
+
+  return tool.run(argc, argv, [&](cli::Tool& t) {
+    std::vector<fs::path> inputs{input};
+    if (!previous_path.empty()) inputs.push_back(previous_path);
+    if (!calibration_path.empty()) inputs.push_back(calibration_path);
+    std::vector<fs::path> outputs{output};
+    if (!profile_path.empty()) outputs.push_back(profile_path);
+    t.check_outputs(inputs, outputs);
+    if (!(max_increment > 0.0)) throw UsageError("--max-increment must be positive");
+    if (!(tolerance > 0.0 && tolerance < 1e-2)) throw UsageError("--tolerance must lie in (0, 0.01)");
+    if (temperature < 0.0) throw UsageError("--temperature must be positive");
+
+    const auto bed = io::read_stage_file(input);
+    std::optional<io::StageFile> previous;
+    if (!previous_path.empty()) {
+      previous = io::read_stage_file(previous_path);
+      if (previous->stage != "stress")
+        throw Error(previous_path + ": is a '" + previous->stage + "' file; --previous wants a stress file");
+    }
+    stages::StressOptions o;
+    o.material = physics::find_material(!material_name.empty() ? material_name
+                                                               : (bed.material.empty() ? "316L" : bed.material));
+    if (temperature > 0.0) o.temperature = temperature;
+    o.clamp = clamp == "none" ? stages::Clamp::none : stages::Clamp::bottom;
+    o.release = release;
+    o.plasticity = plasticity == "perfect";
+    o.substrate_margin = margin;
+    if (substrate_T > 0.0) o.substrate_reference = substrate_T;
+    o.max_increment = max_increment;
+    o.tolerance = tolerance;
+    o.cache_dir = no_cache ? std::string() : cache_dir;
+    if (!calibration_path.empty()) {
+      std::ifstream in(calibration_path);
+      if (!in) throw Error(calibration_path + ": cannot read");
+      std::stringstream text;
+      text << in.rdbuf();
+      auto j = nlohmann::json::parse(text.str(), nullptr, false);
+      if (j.is_object() && j.contains("calibration")) j = j["calibration"];
+      if (j.is_discarded()) throw Error(calibration_path + ": not JSON");
+      o.calibration = stages::calibration_from_json(j.dump(), calibration_path);
+    }
+    if (o.plasticity && o.material.yield_table.empty())
+      t.warn("material " + o.material.name + " has no yield_stress table: the answer is elastic");
+    cli::Progress progress("stress", 1.0, t.quiet());
+    o.progress = [&](double f) { progress.update(f); };
+    auto res = stages::stress(bed, previous ? &*previous : nullptr, o);
+    progress.finish();
+    res.bed.provenance = t.provenance(inputs);
+    res.bed.parameters = t.effective_config();
+    res.bed.material = o.material.name;
+
+    auto& r = t.report();
+    r["youngs_modulus_Pa"] = o.material.youngs_modulus;
+    r["poisson_ratio"] = o.material.poisson_ratio;
+    r["thermal_expansion_per_K"] = o.material.thermal_expansion;
+    r["plasticity"] = o.plasticity && !o.material.yield_table.empty();
+    if (!o.material.yield_table.empty()) r["yield_stress_293K_Pa"] = o.material.yield_stress(293.0);
+    r["calibration"] = nlohmann::json::parse(stages::calibration_json(res.calibration));
+    r["calibrated_here"] = res.calibrated_here;
+    r["model_youngs_modulus_Pa"] = res.calibration.youngs_modulus;
+    r["model_poisson_ratio"] = res.calibration.poisson_ratio;
+    r["body_particles"] = res.body_particles;
+    r["part_particles"] = res.part_particles;
+    r["substrate_particles"] = res.substrate_particles;
+    r["clamped_particles"] = res.clamped_particles;
+    r["bonds"] = res.bonds;
+    r["springs"] = res.springs;
+    r["dropped_particles"] = res.dropped_particles;
+    r["floating_pieces"] = res.floating_pieces;
+    r["born_particles"] = res.born_particles;
+    r["born_springs"] = res.born_springs;
+    r["yielding_springs"] = res.yielding_springs;
+    r["cell_packing"] = res.cell_packing;
+    r["solver"] = {{"increments", res.increments},
+                   {"newton_iterations", res.newton_iterations},
+                   {"cg_iterations", res.cg_iterations},
+                   {"relative_residual", res.residual},
+                   {"tolerance", tolerance},
+                   {"converged", res.converged}};
+    r["max_von_mises_Pa"] = res.max_von_mises;
+    r["mean_von_mises_Pa"] = res.mean_von_mises;
+    r["mean_stress_Pa"] = res.mean_stress;
+    r["max_plastic_strain"] = res.max_plastic_strain;
+    r["max_displacement_m"] = res.max_displacement;
+    if (res.distortion_after_release) {
+      r["distortion_after_release_m"] = *res.distortion_after_release;
+      r["rms_distortion_after_release_m"] = *res.rms_distortion_after_release;
+    }
+    r["wall_time_s"] = res.wall_time;
+
+    std::optional<AtomicFile> csv;
+    if (!profile_path.empty()) {
+      csv.emplace(profile_path);
+      std::ofstream f(csv->temp_path());
+      f << "# lpbf-stress: the part's mean stress against height (bins of one median diameter)\n"
+           "z_m,particles,sxx_Pa,syy_Pa,szz_Pa,syz_Pa,sxz_Pa,sxy_Pa,von_mises_Pa\n";
+      f.precision(9);
+      for (const auto& row : res.profile) {
+        f << row.z << "," << row.particles;
+        for (double c : row.stress) f << "," << c;
+        f << "," << row.von_mises << "\n";
+      }
+      if (!f) throw Error(profile_path + ": cannot write");
+    }
+    io::write_stage_file(output, res.bed);
+    if (csv) csv->commit();
+    t.info("stress: " + std::to_string(res.part_particles) + " part particles, max von Mises " +
+           std::to_string(res.max_von_mises / 1e6) + " MPa, mean " + std::to_string(res.mean_von_mises / 1e6) + " MPa" +
+           (res.distortion_after_release
+                ? ", distortion after release " + std::to_string(*res.distortion_after_release * 1e6) + " um"
+                : std::string()));
+  });
+}
