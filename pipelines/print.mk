@@ -9,7 +9,9 @@
 #   PRINT_SEED    random seed of the first layer (layer k uses seed + k - 1)  (default 1)
 #   PRINT_SCRAPER the scraping program (any program with lpbf-scrape's command line that honours the file
 #                 schema, e.g. pipelines/examples/scrape.py)                 (default build/bin/lpbf-scrape)
-# Every intermediate is kept: L<k>.deposited, L<k>.scraped, L<k>.scanned, L<k>.cooled (.vtkhdf + .json).
+#   PRINT_STRESS  run the stress stage after each layer's cooling: yes | no   (default yes)
+# Every intermediate is kept: L<k>.deposited, L<k>.scraped, L<k>.scanned, L<k>.cooled, L<k>.stressed (.vtkhdf +
+# .json; the stress profile as L<k>.stress.csv), and part.stressed: the part cooled to 293 K and cut from the plate.
 .PHONY: print-run
 PRINT_CASE   ?= data/cases/print
 PRINT_PART   ?= data/parts/cube-1x1x0.6mm.stl
@@ -18,6 +20,7 @@ PRINT_LAYERS ?= 6
 PRINT_METHOD ?= geometric
 PRINT_SEED   ?= 1
 PRINT_SCRAPER ?= $(BIN)/lpbf-scrape
+PRINT_STRESS ?= yes
 PRINT_CONFIG := $(PRINT_CASE)/print.toml
 PRINT_K      := $(shell seq 1 $(PRINT_LAYERS))
 
@@ -56,7 +59,15 @@ $(PRINT_RUN)/L$(1).cooled.vtkhdf $(PRINT_RUN)/L$(1).cooled.json &: $(PRINT_RUN)/
 		$(PRINT_CONFIG) $(BIN)/lpbf-cool
 	$(BIN)/lpbf-cool $$< --config $(PRINT_CONFIG) -o $(PRINT_RUN)/L$(1).cooled.vtkhdf \
 		--report $(PRINT_RUN)/L$(1).cooled.json --quiet
+
+# The stress after layer k's cooling, carrying layer k-1's state forward.
+$(PRINT_RUN)/L$(1).stressed.vtkhdf $(PRINT_RUN)/L$(1).stressed.json $(PRINT_RUN)/L$(1).stress.csv &: \
+		$(PRINT_RUN)/L$(1).cooled.vtkhdf $(call print_stress_floor,$(1)) $(BIN)/lpbf-stress
+	$(BIN)/lpbf-stress $$< $(if $(call print_stress_floor,$(1)),--previous $(call print_stress_floor,$(1))) \
+		-o $(PRINT_RUN)/L$(1).stressed.vtkhdf --report $(PRINT_RUN)/L$(1).stressed.json \
+		--profile $(PRINT_RUN)/L$(1).stress.csv --quiet
 endef
+print_stress_floor = $(if $(filter 1,$(1)),,$(PRINT_RUN)/L$(shell expr $(1) - 1).stressed.vtkhdf)
 $(foreach k,$(PRINT_K),$(eval $(call PRINT_LAYER,$(k))))
 
 PRINT_LAST := $(PRINT_RUN)/L$(PRINT_LAYERS).cooled.vtkhdf
@@ -66,8 +77,18 @@ $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/part.stl &: $(PRINT
 	$(BIN)/lpbf-extract $(PRINT_LAST) --stl $(PRINT_PART) --config $(PRINT_CONFIG) -o $(PRINT_RUN)/part.vtkhdf \
 		--surface $(PRINT_RUN)/part.stl --report $(PRINT_RUN)/part.json --quiet
 
+# The finished part: the last layer's stress state cooled to room temperature, then cut from the plate.
+$(PRINT_RUN)/part.stressed.vtkhdf $(PRINT_RUN)/part.stressed.json $(PRINT_RUN)/part.stress.csv &: \
+		$(PRINT_LAST) $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf $(BIN)/lpbf-stress
+	$(BIN)/lpbf-stress $(PRINT_LAST) --previous $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf --temperature 293K \
+		--release -o $(PRINT_RUN)/part.stressed.vtkhdf --report $(PRINT_RUN)/part.stressed.json \
+		--profile $(PRINT_RUN)/part.stress.csv --quiet
+
+PRINT_STRESS_FILES := $(if $(filter yes,$(PRINT_STRESS)),$(PRINT_RUN)/part.stressed.json \
+	$(foreach k,$(PRINT_K),$(PRINT_RUN)/L$(k).stressed.json))
+
 # The print's report and figures (CSV beside each PNG), from the stage files and their reports.
-$(PRINT_RUN)/report.json: $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/slice.json \
+$(PRINT_RUN)/report.json: $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/slice.json $(PRINT_STRESS_FILES) \
 		$(foreach k,$(PRINT_K),$(PRINT_RUN)/L$(k).cooled.vtkhdf $(PRINT_RUN)/L$(k).scanned.json) \
 		pipelines/print_report.py pipelines/plots.gp
 	/usr/bin/python3 pipelines/print_report.py $(PRINT_RUN) $(PRINT_LAYERS)

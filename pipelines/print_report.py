@@ -118,13 +118,48 @@ def main():
     theory = report["theoretical_consolidated_fraction"] or 0.0
     subprocess.run(["gnuplot", "-e", "run='%s'; theory=%g" % (run, theory), "pipelines/plots.gp"], check=True)
     report["figures"] = ["central_point_temperature.png", "consolidated_fraction.png", "max_temperature.png"]
+    stressed = os.path.join(run, "part.stressed.json")
+    if os.path.exists(stressed):  # the stress stage ran (PRINT_STRESS=yes)
+        part_stress = load(stressed)
+        report["max_von_mises_Pa"] = part_stress["max_von_mises_Pa"]
+        report["mean_von_mises_Pa"] = part_stress["mean_von_mises_Pa"]
+        report["distortion_after_release_m"] = part_stress.get("distortion_after_release_m")
+        report["stress_model"] = {k: part_stress[k] for k in ("youngs_modulus_Pa", "poisson_ratio",
+                                                               "thermal_expansion_per_K", "model_youngs_modulus_Pa",
+                                                               "model_poisson_ratio")}
+        report["stress_per_layer"] = []
+        for k in range(1, layers + 1):
+            r = load(os.path.join(run, "L%d.stressed.json" % k))
+            wall += r.get("wall_time_s", 0.0)
+            report["stress_per_layer"].append({"layer": k, "max_von_mises_Pa": r["max_von_mises_Pa"],
+                                               "mean_von_mises_Pa": r["mean_von_mises_Pa"],
+                                               "part_particles": r["part_particles"],
+                                               "floating_pieces": r["floating_pieces"],
+                                               "solver": r["solver"], "wall_time_s": r["wall_time_s"]})
+        wall += part_stress.get("wall_time_s", 0.0)
+        report["wall_time_s"] = wall
+        subprocess.run(["gnuplot", "-e",
+                        "set terminal pngcairo size 800,520; set output '%s/part_stress.png';"
+                        "set datafile separator ','; set key outside right; set grid;"
+                        "set xlabel 'stress (MPa)'; set ylabel 'z (mm)';"
+                        "set title 'Residual stress of the part after release, mean over height bins';"
+                        "plot for [c=3:5] '%s/part.stress.csv' skip 2 using (column(c)/1e6):($1*1e3) with linespoints "
+                        "title word('sxx syy szz', c-2), '' skip 2 using ($9/1e6):($1*1e3) with lines lw 2 "
+                        "title 'von Mises'" % (run, run)], check=True)
+        report["figures"].append("part_stress.png")
     tmp = os.path.join(run, ".report.json.tmp")
     with open(tmp, "w") as f:
         json.dump(report, f, indent=2)
         f.write("\n")
     os.replace(tmp, os.path.join(run, "report.json"))
     print("print: consolidated fraction %.3f (theoretical %.3f), central point of layer 1 peaks %s K, wall time %.0f s"
-          % (report["consolidated_fraction"], theory, ", ".join("%.0f" % p for p in peaks_centre_l1), wall))
+          % (report["consolidated_fraction"], theory, ", ".join("%.0f" % p for p in peaks_centre_l1),
+             report["wall_time_s"]))
+    if "max_von_mises_Pa" in report:
+        d = report["distortion_after_release_m"]
+        print("print: residual von Mises stress max %.0f MPa, mean %.0f MPa; distortion after release %s"
+              % (report["max_von_mises_Pa"] / 1e6, report["mean_von_mises_Pa"] / 1e6,
+                 "%.2f um" % (d * 1e6) if d is not None else "-"))
 
 
 if __name__ == "__main__":

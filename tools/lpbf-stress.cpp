@@ -33,7 +33,7 @@ int main(int argc, char** argv) {
   auto& app = tool.app();
   std::string input, output, previous_path, material_name, clamp = "bottom", plasticity = "perfect", calibration_path,
                                                          profile_path, cache_dir = default_cache_dir();
-  double temperature = 0.0, margin = 0.2e-3, substrate_T = 0.0, max_increment = 500.0, tolerance = 1e-5;
+  double temperature = 0.0, margin = 0.05e-3, substrate_T = 0.0, max_increment = 500.0, tolerance = 1e-5;
   bool release = false, no_cache = false;
   app.add_option("BED", input, "A stage file with bonds (in a print: the cooled bed of the layer)")->required();
   app.add_option("-o,--output", output, "The stress file (.vtkhdf, stage 'stress')")->required();

@@ -5,7 +5,7 @@
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
 #include <algorithm>
-#include <chrono>
+#include <memory>
 #include <cmath>
 #include <numeric>
 #include <string>
@@ -267,8 +267,45 @@ double incremental_energy(const Body& body, const State& st, const Load& load, c
   return w;
 }
 
+namespace {
+
+struct Preconditioner {
+  using IC = Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>;
+  std::shared_ptr<IC> ic;
+  std::shared_ptr<Eigen::DiagonalPreconditioner<double>> jacobi;
+};
+
+SolveReport solve_with(const Body& body, State& st, const Load& load, const SolveOptions& o, Preconditioner& pre);
+
+}  // namespace
+
 SolveReport solve(const Body& body, State& st, const Load& load, const SolveOptions& o) {
-  const double yield_tangent = getenv("YT") ? atof(getenv("YT")) : 0.3;
+  Preconditioner pre;
+  return solve_with(body, st, load, o, pre);
+}
+
+namespace {
+
+SolveReport solve_with(const Body& body, State& st, const Load& load, const SolveOptions& o, Preconditioner& pre) {
+  if (o.yield_stress && o.elastic_predictor) {
+    // The elastic solution first: its displacements are those of the plastic one where the body is free to
+    // contract (floating pieces, free surfaces), a start that saves most of the plastic Newton iterations.
+    SolveOptions e = o;
+    e.yield_stress = nullptr;
+    e.tolerance = std::max(o.tolerance, 1e-4);
+    State trial = st;
+    const auto r = solve_with(body, trial, load, e, pre);
+    if (r.converged) st.u = trial.u;
+    SolveOptions p = o;
+    p.elastic_predictor = false;
+    auto rep = solve_with(body, st, load, p, pre);
+    rep.newton_iterations += r.newton_iterations;
+    rep.cg_iterations += r.cg_iterations;
+    return rep;
+  }
+  // A yielding spring has no stiffness along its flow; 3 % of it keeps the tangent well conditioned (the
+  // residual, not the tangent, decides the answer).
+  const double yield_tangent = 0.03;
   const std::size_t n = body.size();
   if (st.u.size() != n || st.spring_offset.size() != body.springs.size())
     throw Error("mechanics: the state does not belong to this body");
@@ -286,7 +323,11 @@ SolveReport solve(const Body& body, State& st, const Load& load, const SolveOpti
       }
     }
   SolveReport rep;
-  if (nfree == 0) {
+  if (nfree == 0) {  // everything prescribed: the return mapping alone
+    std::vector<Vec3> F;
+    std::vector<double> plastic(body.springs.size());
+    internal_forces(body, st, load, o, F, &plastic, nullptr, &rep.yielding);
+    st.spring_plastic = plastic;
     rep.converged = true;
     return rep;
   }
@@ -320,7 +361,6 @@ SolveReport solve(const Body& body, State& st, const Load& load, const SolveOpti
     trip.clear();
     for (std::size_t s = 0; s < body.springs.size(); ++s) {
       const Spring& sp = body.springs[s];
-      // A yielding spring has no stiffness along its flow; a small fraction keeps the matrix definite.
       const double k = yielded[s] ? yield_tangent * sp.stiffness : sp.stiffness;
       const Eigen::Matrix3d m = k * sp.n * sp.n.transpose();
       add_block(sp.i, sp.i, m);
@@ -355,40 +395,39 @@ SolveReport solve(const Body& body, State& st, const Load& load, const SolveOpti
   double first = R.norm();
   for (rep.newton_iterations = 0; rep.newton_iterations <= o.max_newton; ++rep.newton_iterations) {
     const double rn = R.norm();
-    if (getenv("LPBF_DEBUG_NEWTON")) fprintf(stderr, "newton %d res %.3e yielding %zu\n", rep.newton_iterations, rn / scale, rep.yielding);
-    rep.residual = scale > 0.0 ? rn / scale : rn;
-    if (rn <= o.tolerance * std::max(scale, 1e-300) || rn == 0.0) {
+    // Relative to the internal forces, or to the load's first out-of-balance force where those vanish (a free
+    // body's stress-free expansion).
+    const double ref = std::max(scale, 1e-6 * first);
+    rep.residual = ref > 0.0 ? rn / ref : rn;
+    if (rn <= o.tolerance * std::max(ref, 1e-300) || rn == 0.0) {
       rep.converged = true;
       break;
     }
     if (rep.newton_iterations == o.max_newton) break;
     if (!(rn < 1e6 * std::max(first, 1e-300))) throw Error("mechanics: the equilibrium iteration diverged");
-    auto tt0 = std::chrono::steady_clock::now();
     const Eigen::SparseMatrix<double> A = tangent();
-    auto tt1 = std::chrono::steady_clock::now();
-    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
-                             Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>>
-        cg;
-    // Inexact Newton (Eisenstat & Walker 1996): each linear solve only as tight as the outer residual needs.
-    const double forcing = std::clamp(0.1 * rn / std::max(scale, 1e-300), o.cg_tolerance, 1e-3);
-    cg.setTolerance(forcing);
-    cg.setMaxIterations(o.max_cg);
-    cg.compute(A);
-    if (cg.info() == Eigen::Success) {
-      du = cg.solve(R);
-      rep.cg_iterations += cg.iterations();
-      if (getenv("LPBF_DEBUG_NEWTON")) fprintf(stderr, " ic cg %ld err %.2e\n", (long)cg.iterations(), cg.error());
-    } else {  // incomplete Cholesky broke down: Jacobi
-      Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> jacobi;
-      jacobi.setTolerance(forcing);
-      jacobi.setMaxIterations(10 * o.max_cg);
-      jacobi.compute(A);
-      du = jacobi.solve(R);
-      rep.cg_iterations += jacobi.iterations();
-      if (getenv("LPBF_DEBUG_NEWTON")) fprintf(stderr, " jacobi cg %ld\n", (long)jacobi.iterations());
+    // Inexact Newton (Eisenstat & Walker 1996): each linear solve to a fixed relative residual (the forcing term),
+    // by conjugate gradients with an incomplete Cholesky preconditioner factorised once per solve (and shared
+    // with the elastic predictor): the tangent changes little between iterations. CG on the soft modes of a thin
+    // floating piece stalls near 1e-3, so tighter solves cost far more than extra Newton steps.
+    if (!pre.ic && !pre.jacobi) {
+      pre.ic = std::make_shared<Preconditioner::IC>();
+      pre.ic->compute(A);
+      if (pre.ic->info() != Eigen::Success) {  // incomplete Cholesky broke down: Jacobi
+        pre.ic.reset();
+        pre.jacobi = std::make_shared<Eigen::DiagonalPreconditioner<double>>();
+        pre.jacobi->compute(A);
+      }
     }
-    auto tt2 = std::chrono::steady_clock::now();
-    if (getenv("LPBF_DEBUG_NEWTON")) fprintf(stderr, " assemble %.3f solve %.3f\n", std::chrono::duration<double>(tt1-tt0).count(), std::chrono::duration<double>(tt2-tt1).count());
+    du.setZero();
+    Eigen::Index iters = o.max_cg;
+    double err = o.forcing;
+    const auto Aview = A.selfadjointView<Eigen::Lower>();
+    if (pre.ic)
+      Eigen::internal::conjugate_gradient(Aview, R, du, *pre.ic, iters, err);
+    else
+      Eigen::internal::conjugate_gradient(Aview, R, du, *pre.jacobi, iters, err);
+    rep.cg_iterations += iters;
     if (!du.allFinite()) throw Error("mechanics: the linear solve failed (singular stiffness: a body with no supports?)");
     // Line search on the incremental energy, which is convex (quadratic springs that turn linear past yield):
     // the step t where its derivative along du, −R(u + t du)·du, vanishes (bracketed, then regula falsi). Newton
@@ -434,6 +473,8 @@ SolveReport solve(const Body& body, State& st, const Load& load, const SolveOpti
   if (rep.converged) st.spring_plastic = plastic_trial;
   return rep;
 }
+
+}  // namespace
 
 double von_mises(const std::array<double, 6>& s) {
   const double a = s[0] - s[1], b = s[1] - s[2], c = s[2] - s[0];

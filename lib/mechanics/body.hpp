@@ -19,6 +19,7 @@
 //  - Equilibrium by Newton iterations on the tangent stiffness, each a conjugate-gradient solve (Eigen) with an
 //    incomplete Cholesky preconditioner; prescribed displacements eliminated.
 #pragma once
+#include <Eigen/Geometry>  // cross products
 #include <array>
 #include <cstdint>
 #include <functional>
@@ -95,9 +96,10 @@ struct Load {
 struct SolveOptions {
   double tolerance = 1e-8;      // Newton: residual force norm over internal force norm
   int max_newton = 60;
-  double cg_tolerance = 1e-10;  // relative residual of each linear solve
-  int max_cg = 20000;
+  double forcing = 1e-2;        // relative residual of each linear solve (inexact Newton)
+  int max_cg = 300;             // per linear solve (truncated CG still descends; the line search does the rest)
   std::function<double(double)> yield_stress;  // Pa at T (K); empty: elastic
+  bool elastic_predictor = true;               // plastic: start from the elastic solution of the same load
 };
 
 struct SolveReport {
@@ -118,6 +120,10 @@ SolveReport solve(const Body& body, State& state, const Load& load, const SolveO
 double internal_forces(const Body& body, const State& state, const Load& load, const SolveOptions& options,
                        std::vector<Vec3>& forces, std::vector<double>* plastic_trial = nullptr,
                        std::vector<std::uint8_t>* yielded = nullptr, std::size_t* yielding = nullptr);
+
+// The incremental energy the Newton line search minimises: ½ k e² per spring (k e_y |e_t| − ½ k e_y² past yield,
+// from the committed plastic state) plus the volumetric term. Its gradient is −internal_forces.
+double incremental_energy(const Body& body, const State& state, const Load& load, const SolveOptions& options);
 
 // Elastic elongation of spring s in the state under the thermal strains (before any return mapping).
 double spring_elongation(const Body& body, const State& state, const std::vector<double>& thermal_strain,

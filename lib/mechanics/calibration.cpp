@@ -106,10 +106,13 @@ Calibration calibrate(Sample& s, const CalibrationTargets& t, double grip,
     mp.spring_factor = 1.0;
     mp.volumetric_ratio = ratio;
     set_parameters(s.body, mp);
+    // Along x, y and z: the deposited packing is anisotropic (z, the direction of gravity, is stiffer).
     const auto a = tensile_test(s, 0, e0, grip, elastic);
     const auto b = tensile_test(s, 1, e0, grip, elastic);
-    c.tests += 2;
-    return std::array<double, 2>{0.5 * (a.youngs_modulus + b.youngs_modulus), 0.5 * (a.poisson_ratio + b.poisson_ratio)};
+    const auto z = tensile_test(s, 2, e0, grip, elastic);
+    c.tests += 3;
+    return std::array<double, 2>{(a.youngs_modulus + b.youngs_modulus + z.youngs_modulus) / 3.0,
+                                 (a.poisson_ratio + b.poisson_ratio + z.poisson_ratio) / 3.0};
   };
   // ν rises with the volumetric ratio; bracket it, then bisect (secant steps) to 0.002.
   auto m0 = measure(0.0);
@@ -147,16 +150,19 @@ Calibration calibrate(Sample& s, const CalibrationTargets& t, double grip,
   mp.volumetric_ratio = ratio * mp.spring_factor;
   set_parameters(s.body, mp);
   {
-    const auto a = tensile_test(s, 0, e0, grip, elastic);
-    const auto b = tensile_test(s, 1, e0, grip, elastic);
-    c.tests += 2;
-    c.youngs_modulus = 0.5 * (a.youngs_modulus + b.youngs_modulus);
-    c.poisson_ratio = 0.5 * (a.poisson_ratio + b.poisson_ratio);
+    const ModelParameters calibrated = mp;  // measure() works on mp with a unit spring factor; E scales with it
+    const auto check = measure(ratio);
+    c.youngs_modulus = check[0] * calibrated.spring_factor;
+    c.poisson_ratio = check[1];
+    mp = calibrated;
+    set_parameters(s.body, mp);
   }
   // Yield: the plateau is homogeneous of degree one in the yield elongations, so one test fixes the factor.
   if (t.yield_stress > 0.0 && yield_stress) {
     SolveOptions plastic;
     plastic.yield_stress = yield_stress;
+    plastic.tolerance = 1e-6;
+    plastic.max_newton = 300;
     mp.yield_factor = 1.0;
     set_parameters(s.body, mp);
     const double ey = yield_stress(T) / t.youngs_modulus;

@@ -574,6 +574,7 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   const bool plastic = o.plasticity && !m.yield_table.empty();
   mechanics::SolveOptions so;
   so.tolerance = o.tolerance;
+  so.max_newton = 400;
   if (plastic) so.yield_stress = [&m](double T) { return m.yield_stress(T); };
   double dT = 0.0;
   for (std::size_t b = 0; b < nb; ++b) dT = std::max(dT, std::abs(T_now[b] - T_birth[b]));

@@ -37,7 +37,7 @@ struct StressOptions {
   bool release = false;                  // then cut the part from the substrate and let it spring back
   bool plasticity = true;                // elastic-perfectly-plastic springs (the material's yield table)
   std::optional<mechanics::Calibration> calibration;  // use this (else the previous layer's, else calibrate)
-  double substrate_margin = 0.2e-3;      // m: substrate kept beyond the part's footprint on each side
+  double substrate_margin = 0.05e-3;     // m: substrate kept beyond the part's footprint on each side
   std::optional<double> substrate_reference;  // K, stress-free temperature of the plate (else its coldest particle)
   double max_increment = 500.0;          // K: largest temperature change of one load increment (plasticity)
   double tolerance = 1e-5;               // equilibrium: residual force / internal force

@@ -122,7 +122,9 @@ TEST(StressValidation, TensileModulusAndPoissonRatioOnANewPacking) {
 }
 
 TEST(StressValidation, BarClampedAtBothEndsCarriesEAlphaDeltaT) {
-  auto s = sample(d50() * Vec3(48, 8, 8), 3);
+  // Long enough (10:1) that the clamped ends' lateral restraint (+3 % at the middle of a 10:1 bar in CalculiX,
+  // docs/validation/stress_calculix.md) fades: the middle fifth is read.
+  auto s = sample(d50() * Vec3(80, 8, 8), 3);
   auto l = load_for(s, steel().thermal_expansion * dT);
   const double L = s.hi.x();
   for (std::size_t i = 0; i < s.position.size(); ++i)
@@ -132,7 +134,7 @@ TEST(StressValidation, BarClampedAtBothEndsCarriesEAlphaDeltaT) {
   const auto rep = mechanics::solve(s.body, st, l, {});
   ASSERT_TRUE(rep.converged);
   const auto ps = mechanics::particle_stress(s.body, st, l.thermal_strain);
-  const auto m = mean_stress(s, ps, [&](const Vec3& x) { return std::abs(x.x() - 0.5 * L) < L / 6; });
+  const auto m = mean_stress(s, ps, [&](const Vec3& x) { return std::abs(x.x() - 0.5 * L) < L / 10; });
   const double ratio = m[0] / thermal_stress();
   record("clamped_bar_sigma_ratio", ratio);
   record("clamped_bar", {{"sigma_xx_Pa", m[0]}, {"sigma_yy_Pa", m[1]}, {"sigma_zz_Pa", m[2]},
@@ -171,7 +173,7 @@ TEST(StressValidation, FreeBarContractsByAlphaDeltaTWithoutStress) {
 }
 
 TEST(StressValidation, BilayerBendsAsTimoshenko) {
-  auto s = sample(d50() * Vec3(48, 10, 8), 4);
+  auto s = sample(d50() * Vec3(64, 12, 12), 4);
   const double h = s.hi.z(), de = 1e-3;  // mismatch strain: the upper half solidified 63 K hotter
   auto l = load_for(s, 0.0);
   for (std::size_t i = 0; i < s.position.size(); ++i) l.thermal_strain[i] = s.position[i].z() > 0.5 * h ? -de : 0.0;
@@ -201,6 +203,8 @@ TEST(StressValidation, TensilePlateauIsTheYieldStress) {
   auto s = sample(d50() * Vec3(16, 12, 12), 2);
   mechanics::SolveOptions o;
   o.yield_stress = [](double T) { return steel().yield_stress(T); };
+  o.tolerance = 1e-6;
+  o.max_newton = 300;
   const double sy = steel().yield_stress(293.0);
   std::vector<std::array<double, 2>> hist;
   mechanics::CalibrationTargets t;

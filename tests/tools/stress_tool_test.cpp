@@ -1,0 +1,138 @@
+// lpbf-stress as users run it: a bed they bonded themselves, free and clamped, the state carried to a next run,
+// ParaView's reader seeing the stress fields, and bad input refused by name with no output written.
+#include <gtest/gtest.h>
+#include <vtkHDFReader.h>
+#include <vtkNew.h>
+#include <vtkPointData.h>
+#include <vtkUnstructuredGrid.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "io/stage_file.hpp"
+#include "stages/stress.hpp"
+#include "support/test_support.hpp"
+
+using namespace lpbf;
+
+namespace {
+
+// A bonded block written as a stage file: consolidated particles whose bonds solidified at 393 K, now at 293 K.
+void write_block(const std::filesystem::path& path) {
+  const auto b = stages::bonded_block(
+      physics::SizeDistribution::log_normal(20e-6, 25e-6, 30e-6, physics::SizeBasis::number), Vec3(0.3e-3, 0.2e-3, 0.2e-3),
+      11);
+  io::StageFile f;
+  f.stage = "cool";
+  f.material = "316L";
+  f.box.lo = Vec3::Constant(-1e-3);
+  f.box.hi = Vec3::Constant(1e-3);
+  for (std::size_t i = 0; i < b.position.size(); ++i)
+    f.particles.add(b.position[i], b.radius[i], 7950.0 * 4.19 * std::pow(b.radius[i], 3), 293.0, State::consolidated,
+                    static_cast<std::int64_t>(i), 1);
+  for (const auto& bd : b.bonds) {
+    f.bonds.pairs.push_back({static_cast<std::int64_t>(bd[0]), static_cast<std::int64_t>(bd[1])});
+    f.bonds.solidification_temperature.push_back(393.0);
+  }
+  io::write_stage_file(path, f);
+}
+
+void write_calibration(const std::filesystem::path& path) {  // factors of the validation's calibration
+  std::ofstream(path) << R"({"version": 1, "youngs_modulus_Pa": 193e9, "spring_factor": 1.16, "volumetric_ratio": 1.07,
+                             "yield_factor": 0.485})";
+}
+
+nlohmann::json read_json(const std::filesystem::path& p) {
+  nlohmann::json j;
+  std::ifstream(p) >> j;
+  return j;
+}
+
+}  // namespace
+
+TEST(StressTool, FreeBlockContractsWithoutStressAndClampedOneCarriesIt) {
+  test::TempDir dir;
+  write_block(dir / "bed.vtkhdf");
+  write_calibration(dir / "cal.json");
+  const auto common = " --calibration " + (dir / "cal.json").string() + " --quiet --plasticity none";
+  auto r = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " -o " + (dir / "free.vtkhdf").string() +
+                                             " --report " + (dir / "free.json").string() + " --clamp none" + common);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto free = read_json(dir / "free.json");
+  const double scale = 193e9 * 15.9e-6 * 100.0;  // E α ΔT
+  EXPECT_LT(free["max_von_mises_Pa"].get<double>(), 1e-6 * scale);
+  EXPECT_EQ(free["solver"]["converged"], true);
+  EXPECT_DOUBLE_EQ(free["youngs_modulus_Pa"].get<double>(), 193e9);
+  // Every particle shrank by α ΔT about the supports: the displacement grows linearly with the distance.
+  const auto f = io::read_stage_file(dir / "free.vtkhdf");
+  EXPECT_EQ(f.stage, "stress");
+  ASSERT_TRUE(f.point_data.count("displacement"));
+  // Clamped at the bottom: the bottom layer cannot shrink, the block is stressed (of order E α ΔT near the clamp).
+  r = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " -o " + (dir / "clamped.vtkhdf").string() +
+                                        " --report " + (dir / "clamped.json").string() + common);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto clamped = read_json(dir / "clamped.json");
+  EXPECT_GT(clamped["max_von_mises_Pa"].get<double>(), 0.3 * scale);
+  EXPECT_LT(clamped["mean_von_mises_Pa"].get<double>(), 2.0 * scale);
+  // ParaView's reader sees the stress fields.
+  vtkNew<vtkHDFReader> reader;
+  reader->SetFileName((dir / "clamped.vtkhdf").c_str());
+  reader->Update();
+  auto* grid = vtkUnstructuredGrid::SafeDownCast(reader->GetOutput());
+  ASSERT_NE(grid, nullptr);
+  for (const char* name : {"stress", "von_mises", "displacement", "plastic_strain"})
+    EXPECT_NE(grid->GetPointData()->GetArray(name), nullptr) << name;
+  EXPECT_EQ(grid->GetPointData()->GetArray("stress")->GetNumberOfComponents(), 6);
+}
+
+TEST(StressTool, ThePreviousStateCarriesOnAndNothingIsBornTwice) {
+  test::TempDir dir;
+  write_block(dir / "bed.vtkhdf");
+  write_calibration(dir / "cal.json");
+  const auto common = " --calibration " + (dir / "cal.json").string() + " --quiet";
+  ASSERT_EQ(test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " -o " + (dir / "a.vtkhdf").string() +
+                                              " --report " + (dir / "a.json").string() + common)
+                .exit_code,
+            0);
+  // The same bed again on top of its own state: nothing new, the same equilibrium.
+  const auto r = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " --previous " + (dir / "a.vtkhdf").string() +
+                                                   " -o " + (dir / "b.vtkhdf").string() + " --report " +
+                                                   (dir / "b.json").string() + " --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto a = read_json(dir / "a.json"), b = read_json(dir / "b.json");
+  EXPECT_EQ(b["born_particles"].get<int>(), 0);
+  EXPECT_EQ(b["born_springs"].get<int>(), 0);
+  EXPECT_NEAR(b["max_von_mises_Pa"].get<double>(), a["max_von_mises_Pa"].get<double>(),
+              1e-3 * a["max_von_mises_Pa"].get<double>());
+  EXPECT_DOUBLE_EQ(b["calibration"]["spring_factor"].get<double>(), 1.16);  // the previous layer's calibration
+}
+
+TEST(StressTool, BadInputIsRefusedByNameWithoutOutput) {
+  test::TempDir dir;
+  write_block(dir / "bed.vtkhdf");
+  // A bed without bonds.
+  auto f = io::read_stage_file(dir / "bed.vtkhdf");
+  f.bonds = {};
+  io::write_stage_file(dir / "loose.vtkhdf", f);
+  auto r = test::run_tool("lpbf-stress", (dir / "loose.vtkhdf").string() + " -o " + (dir / "out.vtkhdf").string());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("no bonds"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "out.vtkhdf"));
+  // --previous that is not a stress file.
+  r = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " --previous " + (dir / "bed.vtkhdf").string() +
+                                        " -o " + (dir / "out.vtkhdf").string());
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("bed.vtkhdf"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "out.vtkhdf"));
+  // A calibration that is not one.
+  std::ofstream(dir / "bad.json") << R"({"version": 1, "spring_factor": -1})";
+  r = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " --calibration " + (dir / "bad.json").string() +
+                                        " -o " + (dir / "out.vtkhdf").string());
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("bad.json"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "out.vtkhdf"));
+  // Options out of range are usage errors.
+  r = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " -o " + (dir / "out.vtkhdf").string() +
+                                        " --tolerance 0.5");
+  EXPECT_EQ(r.exit_code, 2);
+}
