@@ -240,7 +240,10 @@ TEST(StressValidation, ClampedBlockAgainstCalculiX) {
     }
   }
   uz /= w;
-  nlohmann::json mine = {{"centre_sphere_von_mises_Pa", vm}, {"top_centre_uz_m", uz}, {"particles", s.position.size()}};
+  nlohmann::json mine = {{"centre_sphere_von_mises_Pa", vm},
+                         {"centre_sphere_stress_Pa", m},
+                         {"top_centre_uz_m", uz},
+                         {"particles", s.position.size()}};
   record("calculix_block_lpbf", mine);
   // The reference: pipelines/stress_calculix.py (CalculiX, C3D20R), when ccx is installed.
   const std::string out = testing::TempDir() + "/calculix.json";
