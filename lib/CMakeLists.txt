@@ -27,7 +27,20 @@ target_include_directories(lpbf_cgal PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE
 target_compile_options(lpbf_cgal PRIVATE ${LPBF_WARNINGS})
 target_link_libraries(lpbf_cgal PRIVATE CGAL::CGAL Eigen3::Eigen)
 
+# CHOLMOD (SuiteSparse, Debian's libsuitesparse-dev): the supernodal Cholesky that preconditions the stress
+# stage's equilibrium. Optional: without it the stage falls back to incomplete Cholesky (slower on large parts).
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse)
+find_library(CHOLMOD_LIBRARY cholmod)
+
 add_library(lpbf STATIC ${LPBF_SOURCES})
+if(CHOLMOD_INCLUDE_DIR AND CHOLMOD_LIBRARY)
+  target_include_directories(lpbf SYSTEM PRIVATE ${CHOLMOD_INCLUDE_DIR})
+  target_compile_definitions(lpbf PRIVATE LPBF_HAVE_CHOLMOD=1)
+  target_link_libraries(lpbf PRIVATE ${CHOLMOD_LIBRARY})
+  message(STATUS "lpbf: CHOLMOD found (${CHOLMOD_LIBRARY})")
+else()
+  message(STATUS "lpbf: CHOLMOD not found; the stress stage uses incomplete Cholesky")
+endif()
 target_include_directories(lpbf PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>)

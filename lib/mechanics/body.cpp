@@ -4,6 +4,9 @@
 #include <Eigen/Dense>
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/Sparse>
+#ifdef LPBF_HAVE_CHOLMOD
+#include <Eigen/CholmodSupport>
+#endif
 #include <algorithm>
 #include <memory>
 #include <cmath>
@@ -269,13 +272,73 @@ double incremental_energy(const Body& body, const State& st, const Load& load, c
 
 namespace {
 
+// The preconditioner of the conjugate gradients: a complete (supernodal, CHOLMOD) Cholesky factorisation of the
+// first tangent of a solve where available, else incomplete Cholesky, else Jacobi. Factorised once per solve:
+// later tangents differ only in the springs that yield, so the first one's factor stays a close approximation.
 struct Preconditioner {
   using IC = Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>;
+#ifdef LPBF_HAVE_CHOLMOD
+  std::shared_ptr<Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> cholmod;
+#endif
   std::shared_ptr<IC> ic;
   std::shared_ptr<Eigen::DiagonalPreconditioner<double>> jacobi;
+  bool ready() const {
+#ifdef LPBF_HAVE_CHOLMOD
+    if (cholmod) return true;
+#endif
+    return ic || jacobi;
+  }
 };
 
 SolveReport solve_with(const Body& body, State& st, const Load& load, const SolveOptions& o, Preconditioner& pre);
+
+// The tangent stiffness as an operator on the free degrees of freedom (y = K x), without assembling it: the
+// springs (yielding ones at `yield_tangent` of their stiffness) and the volumetric term. CG needs only this once
+// the preconditioner is factorised.
+struct TangentOperator {
+  const Body& body;
+  const std::vector<int>& dof;
+  const std::vector<std::uint8_t>& yielded;
+  double yield_tangent;
+  Eigen::Index n;
+  Eigen::Index cols() const { return n; }
+  Eigen::Index rows() const { return n; }
+  Vec3 at(const Eigen::VectorXd& x, std::uint32_t i) const {
+    Vec3 v;
+    for (int a = 0; a < 3; ++a) v[a] = dof[3 * i + a] >= 0 ? x[dof[3 * i + a]] : 0.0;
+    return v;
+  }
+  void add(Eigen::VectorXd& y, std::uint32_t i, const Vec3& f) const {
+    for (int a = 0; a < 3; ++a)
+      if (dof[3 * i + a] >= 0) y[dof[3 * i + a]] += f[a];
+  }
+  Eigen::VectorXd operator*(const Eigen::VectorXd& x) const {
+    Eigen::VectorXd y = Eigen::VectorXd::Zero(n);
+    for (std::size_t s = 0; s < body.springs.size(); ++s) {
+      const Spring& sp = body.springs[s];
+      const double k = yielded[s] ? yield_tangent * sp.stiffness : sp.stiffness;
+      const double f = k * sp.n.dot(at(x, sp.j) - at(x, sp.i));
+      add(y, sp.j, f * sp.n);
+      add(y, sp.i, -f * sp.n);
+    }
+    if (body.volumetric_modulus > 0.0)
+      for (std::uint32_t i = 0; i < body.size(); ++i) {
+        const auto b0 = body.vol_start[i], b1 = body.vol_start[i + 1];
+        if (b0 == b1) continue;
+        const Vec3 xi = at(x, i);
+        double e = 0.0;
+        Vec3 sum = Vec3::Zero();
+        for (auto k = b0; k < b1; ++k) {
+          e += body.vol_g[k].dot(at(x, body.vol_nb[k]) - xi);
+          sum += body.vol_g[k];
+        }
+        const double c = body.volumetric_modulus * body.volume[i] * e;
+        for (auto k = b0; k < b1; ++k) add(y, body.vol_nb[k], c * body.vol_g[k]);
+        add(y, i, -c * sum);
+      }
+    return y;
+  }
+};
 
 }  // namespace
 
@@ -405,28 +468,41 @@ SolveReport solve_with(const Body& body, State& st, const Load& load, const Solv
     }
     if (rep.newton_iterations == o.max_newton) break;
     if (!(rn < 1e6 * std::max(first, 1e-300))) throw Error("mechanics: the equilibrium iteration diverged");
-    const Eigen::SparseMatrix<double> A = tangent();
+    Eigen::SparseMatrix<double> A;
+    if (!pre.ready()) A = tangent();  // assembled once, for the factorisation
     // Inexact Newton (Eisenstat & Walker 1996): each linear solve to a fixed relative residual (the forcing term),
     // by conjugate gradients with an incomplete Cholesky preconditioner factorised once per solve (and shared
     // with the elastic predictor): the tangent changes little between iterations. CG on the soft modes of a thin
     // floating piece stalls near 1e-3, so tighter solves cost far more than extra Newton steps.
-    if (!pre.ic && !pre.jacobi) {
-      pre.ic = std::make_shared<Preconditioner::IC>();
-      pre.ic->compute(A);
-      if (pre.ic->info() != Eigen::Success) {  // incomplete Cholesky broke down: Jacobi
-        pre.ic.reset();
-        pre.jacobi = std::make_shared<Eigen::DiagonalPreconditioner<double>>();
-        pre.jacobi->compute(A);
+    if (!pre.ready()) {
+#ifdef LPBF_HAVE_CHOLMOD
+      pre.cholmod = std::make_shared<Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>>();
+      pre.cholmod->compute(A);
+      if (pre.cholmod->info() != Eigen::Success) pre.cholmod.reset();
+#endif
+      if (!pre.ready()) {
+        pre.ic = std::make_shared<Preconditioner::IC>();
+        pre.ic->compute(A);
+        if (pre.ic->info() != Eigen::Success) {  // incomplete Cholesky broke down: Jacobi
+          pre.ic.reset();
+          pre.jacobi = std::make_shared<Eigen::DiagonalPreconditioner<double>>();
+          pre.jacobi->compute(A);
+        }
       }
     }
     du.setZero();
     Eigen::Index iters = o.max_cg;
     double err = o.forcing;
-    const auto Aview = A.selfadjointView<Eigen::Lower>();
-    if (pre.ic)
-      Eigen::internal::conjugate_gradient(Aview, R, du, *pre.ic, iters, err);
+    const TangentOperator K_t{body, dof, yielded, yield_tangent, nfree};
+#ifdef LPBF_HAVE_CHOLMOD
+    if (pre.cholmod)
+      Eigen::internal::conjugate_gradient(K_t, R, du, *pre.cholmod, iters, err);
     else
-      Eigen::internal::conjugate_gradient(Aview, R, du, *pre.jacobi, iters, err);
+#endif
+    if (pre.ic)
+      Eigen::internal::conjugate_gradient(K_t, R, du, *pre.ic, iters, err);
+    else
+      Eigen::internal::conjugate_gradient(K_t, R, du, *pre.jacobi, iters, err);
     rep.cg_iterations += iters;
     if (!du.allFinite()) throw Error("mechanics: the linear solve failed (singular stiffness: a body with no supports?)");
     // Line search on the incremental energy, which is convex (quadratic springs that turn linear past yield):
