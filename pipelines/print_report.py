@@ -124,6 +124,13 @@ def main():
         report["max_von_mises_Pa"] = part_stress["max_von_mises_Pa"]
         report["mean_von_mises_Pa"] = part_stress["mean_von_mises_Pa"]
         report["distortion_after_release_m"] = part_stress.get("distortion_after_release_m")
+        report["shape_distortion_m"] = part_stress.get("shape_distortion_m")
+        report["p99_von_mises_Pa"] = part_stress.get("p99_von_mises_Pa")
+        with h5py.File(os.path.join(run, "part.stressed.vtkhdf"), "r") as f:  # percentiles: the max is one particle
+            vm = np.asarray(f["particles/bed/von_mises"])[np.asarray(f["particles/bed/in_body"]) > 0.5]
+            report["von_mises_percentiles_Pa"] = {"p50": float(np.percentile(vm, 50)),
+                                                  "p90": float(np.percentile(vm, 90)),
+                                                  "p99": float(np.percentile(vm, 99))}
         report["stress_model"] = {k: part_stress[k] for k in ("youngs_modulus_Pa", "poisson_ratio",
                                                                "thermal_expansion_per_K", "model_youngs_modulus_Pa",
                                                                "model_poisson_ratio")}

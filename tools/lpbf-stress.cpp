@@ -146,6 +146,9 @@ int main(int argc, char** argv) {
     r["mean_stress_Pa"] = res.mean_stress;
     r["max_plastic_strain"] = res.max_plastic_strain;
     r["max_displacement_m"] = res.max_displacement;
+    r["p99_von_mises_Pa"] = res.p99_von_mises;
+    r["shape_distortion_m"] = res.shape_distortion;
+    r["rms_shape_distortion_m"] = res.rms_shape_distortion;
     if (res.distortion_after_release) {
       r["distortion_after_release_m"] = *res.distortion_after_release;
       r["rms_distortion_after_release_m"] = *res.rms_distortion_after_release;

@@ -566,6 +566,8 @@ ParticleStress particle_stress(const Body& body, const State& st, const std::vec
   // Plastic strain tensor per particle: least squares of nᵀ E n = p/ℓ over its springs (6 unknowns).
   std::vector<Eigen::Matrix<double, 6, 6>> M(n, Eigen::Matrix<double, 6, 6>::Zero());
   std::vector<Eigen::Matrix<double, 6, 1>> rhs(n, Eigen::Matrix<double, 6, 1>::Zero());
+  std::vector<double> mean_abs_plastic(n, 0.0);
+  std::vector<int> count(n, 0);
   for (std::size_t s = 0; s < body.springs.size(); ++s) {
     const Spring& sp = body.springs[s];
     const double f = sp.stiffness * spring_elongation(body, st, eth, s);
@@ -579,8 +581,12 @@ ParticleStress particle_stress(const Body& body, const State& st, const std::vec
     for (auto p : {sp.i, sp.j}) {
       M[p] += a * a.transpose();
       rhs[p] += a * pe;
+      mean_abs_plastic[p] += std::abs(pe);
+      ++count[p];
     }
   }
+  for (std::size_t i = 0; i < n; ++i)
+    if (count[i] > 0) mean_abs_plastic[i] /= count[i];
   for (std::size_t i = 0; i < n; ++i) {
     if (body.vol_start[i] != body.vol_start[i + 1]) {
       const double p = body.volumetric_modulus * volumetric_strain(body, st, eth, i);
@@ -588,6 +594,13 @@ ParticleStress particle_stress(const Body& body, const State& st, const std::vec
     }
     out.von_mises[i] = von_mises(out.stress[i]);
     if (rhs[i].squaredNorm() > 0.0) {
+      // Springs along too few directions leave the tensor undetermined: then the mean of |plastic strain| of the
+      // springs stands for it.
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(M[i], Eigen::EigenvaluesOnly);
+      if (!(eig.eigenvalues()(0) > 1e-2 * eig.eigenvalues()(5))) {
+        out.plastic_strain[i] = std::abs(rhs[i][0] + rhs[i][1] + rhs[i][2]) > 0.0 ? mean_abs_plastic[i] : 0.0;
+        continue;
+      }
       const Eigen::Matrix<double, 6, 1> e = M[i].completeOrthogonalDecomposition().solve(rhs[i]);
       const double tr = (e[0] + e[1] + e[2]) / 3.0;
       const double d2 = (e[0] - tr) * (e[0] - tr) + (e[1] - tr) * (e[1] - tr) + (e[2] - tr) * (e[2] - tr) +

@@ -759,6 +759,32 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   }
   res.body_particles = out_body.size();
   res.part_particles = n_part;
+  {
+    // The part's shape change: its particles' displacements with their rigid motion removed; and the 99th
+    // percentile of von Mises (the maximum is one particle's virial).
+    std::vector<Vec3> xs, us;
+    std::vector<double> vms;
+    for (std::size_t i = 0; i < n_out; ++i)
+      if (row_of[i] >= 0 && out.particles.state[i] != State::substrate) {
+        const auto kk = static_cast<std::size_t>(row_of[i]);
+        xs.push_back(out.particles.position[i]);
+        us.push_back(final_state->u[kk]);
+        vms.push_back(ps.von_mises[kk]);
+      }
+    if (!xs.empty()) {
+      const auto d = mechanics::remove_rigid_motion(xs, us);
+      double mx = 0.0, ss = 0.0;
+      for (const auto& v : d) {
+        mx = std::max(mx, v.norm());
+        ss += v.squaredNorm();
+      }
+      res.shape_distortion = mx;
+      res.rms_shape_distortion = std::sqrt(ss / static_cast<double>(d.size()));
+      const auto k = static_cast<std::ptrdiff_t>(0.99 * static_cast<double>(vms.size() - 1));
+      std::nth_element(vms.begin(), vms.begin() + k, vms.end());
+      res.p99_von_mises = vms[static_cast<std::size_t>(k)];
+    }
+  }
   if (vol_sum > 0.0) {
     res.mean_von_mises = vm_sum / vol_sum;
     for (auto& c : res.mean_stress) c /= vol_sum;

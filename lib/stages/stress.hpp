@@ -70,6 +70,8 @@ struct StressResult {
   double max_von_mises = 0.0, mean_von_mises = 0.0, max_plastic_strain = 0.0;
   std::array<double, 6> mean_stress{};
   double max_displacement = 0.0;  // m
+  double p99_von_mises = 0.0;     // Pa, 99th percentile over the part's particles
+  double shape_distortion = 0.0, rms_shape_distortion = 0.0;  // m: the part's displacements, rigid motion removed
   std::optional<double> distortion_after_release, rms_distortion_after_release;  // m, rigid motion removed
   std::vector<StressProfileRow> profile;  // part's stress against height
   double wall_time = 0.0;
