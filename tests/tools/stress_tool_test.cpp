@@ -17,8 +17,9 @@ using namespace lpbf;
 
 namespace {
 
-// A bonded block written as a stage file: consolidated particles whose bonds solidified at 393 K, now at 293 K.
-void write_block(const std::filesystem::path& path) {
+// A bonded block written as a stage file: consolidated particles whose bonds solidified at 393 K, now at 293 K;
+// with `plate`, its bottom 30 µm is substrate (stress-free at 293 K) that the part shrinks on.
+void write_block(const std::filesystem::path& path, bool plate = false) {
   const auto b = stages::bonded_block(
       physics::SizeDistribution::log_normal(20e-6, 25e-6, 30e-6, physics::SizeBasis::number), Vec3(0.3e-3, 0.2e-3, 0.2e-3),
       11);
@@ -28,7 +29,8 @@ void write_block(const std::filesystem::path& path) {
   f.box.lo = Vec3::Constant(-1e-3);
   f.box.hi = Vec3::Constant(1e-3);
   for (std::size_t i = 0; i < b.position.size(); ++i)
-    f.particles.add(b.position[i], b.radius[i], 7950.0 * 4.19 * std::pow(b.radius[i], 3), 293.0, State::consolidated,
+    f.particles.add(b.position[i], b.radius[i], 7950.0 * 4.19 * std::pow(b.radius[i], 3), 293.0,
+                    plate && b.position[i].z() < 30e-6 ? State::substrate : State::consolidated,
                     static_cast<std::int64_t>(i), 1);
   for (const auto& bd : b.bonds) {
     f.bonds.pairs.push_back({static_cast<std::int64_t>(bd[0]), static_cast<std::int64_t>(bd[1])});
@@ -105,6 +107,26 @@ TEST(StressTool, ThePreviousStateCarriesOnAndNothingIsBornTwice) {
   EXPECT_NEAR(b["max_von_mises_Pa"].get<double>(), a["max_von_mises_Pa"].get<double>(),
               1e-3 * a["max_von_mises_Pa"].get<double>());
   EXPECT_DOUBLE_EQ(b["calibration"]["spring_factor"].get<double>(), 1.16);  // the previous layer's calibration
+}
+
+TEST(StressTool, ReleasedFromThePlateThePartSpringsBack) {
+  test::TempDir dir;
+  write_block(dir / "bed.vtkhdf", true);
+  write_calibration(dir / "cal.json");
+  const auto r = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " -o " + (dir / "part.vtkhdf").string() +
+                                                   " --report " + (dir / "part.json").string() + " --release --calibration " +
+                                                   (dir / "cal.json").string() + " --plasticity none --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = read_json(dir / "part.json");
+  // The part shrank 100 K × α on a plate that did not: cut free, it bends back. Its size: about α ΔT × the block's
+  // 0.3 mm (0.48 µm) is the scale of the free contraction; the distortion is a fraction of it, and not zero.
+  const double free_contraction = 15.9e-6 * 100.0 * 0.3e-3;
+  EXPECT_GT(j["distortion_after_release_m"].get<double>(), 0.02 * free_contraction);
+  EXPECT_LT(j["distortion_after_release_m"].get<double>(), 2.0 * free_contraction);
+  // The output is the part alone, off the plate.
+  const auto f = io::read_stage_file(dir / "part.vtkhdf");
+  for (auto s : f.particles.state) EXPECT_NE(s, State::substrate);
+  EXPECT_EQ(j["substrate_particles"].get<int>(), 0);
 }
 
 TEST(StressTool, BadInputIsRefusedByNameWithoutOutput) {
