@@ -135,6 +135,7 @@ int main(int argc, char** argv) {
     r["born_springs"] = res.born_springs;
     r["yielding_springs"] = res.yielding_springs;
     r["cell_packing"] = res.cell_packing;
+    r["substrate_spring_factor"] = res.substrate_spring_factor;
     r["solver"] = {{"increments", res.increments},
                    {"newton_iterations", res.newton_iterations},
                    {"cg_iterations", res.cg_iterations},

@@ -100,6 +100,59 @@ std::vector<std::int32_t> pieces(std::size_t n, const std::vector<std::array<std
   return piece;
 }
 
+double scale_lattice_to_modulus(Body& body, const std::vector<std::uint8_t>& lat, double E) {
+  const std::size_t n = body.size();
+  std::vector<int> springs(n, 0), lattice_springs(n, 0);
+  for (const auto& sp : body.springs) {
+    ++springs[sp.i];
+    ++springs[sp.j];
+    if (lat[sp.i] && lat[sp.j]) {
+      ++lattice_springs[sp.i];
+      ++lattice_springs[sp.j];
+    }
+  }
+  int full = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (lat[i]) full = std::max(full, lattice_springs[i]);
+  std::vector<std::uint8_t> interior(n, 0);
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (lat[i] && full > 0 && lattice_springs[i] == full && springs[i] == full) {
+      interior[i] = 1;
+      ++count;
+    }
+  if (count == 0) return 1.0;
+  // Σ over the interior particles of their springs' (1/2) k ℓ² m mᵀ (m: n in Voigt order), and their volumes.
+  Eigen::Matrix<double, 6, 6> Cs = Eigen::Matrix<double, 6, 6>::Zero();
+  double V = 0.0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (interior[i]) V += body.volume[i];
+  for (const auto& sp : body.springs) {
+    const int ends = interior[sp.i] + interior[sp.j];
+    if (ends == 0) continue;
+    const Vec3& v = sp.n;
+    Eigen::Matrix<double, 6, 1> m;
+    m << v.x() * v.x(), v.y() * v.y(), v.z() * v.z(), v.y() * v.z(), v.x() * v.z(), v.x() * v.y();
+    Cs += 0.5 * ends * sp.stiffness * sp.length * sp.length * m * m.transpose();
+  }
+  Cs /= V;
+  Eigen::Matrix<double, 6, 6> Cv = Eigen::Matrix<double, 6, 6>::Zero();
+  Cv.topLeftCorner<3, 3>().setConstant(body.volumetric_modulus);
+  auto modulus = [&](double f) {
+    const Eigen::Matrix<double, 6, 6> S = (f * Cs + Cv).inverse();
+    return 1.0 / S(2, 2);
+  };
+  double lo = 1e-3, hi = 1e3;
+  for (int it = 0; it < 100; ++it) {
+    const double mid = std::sqrt(lo * hi);
+    (modulus(mid) < E ? lo : hi) = mid;
+  }
+  const double f = std::sqrt(lo * hi);
+  for (auto& sp : body.springs)
+    if (lat[sp.i] && lat[sp.j]) sp.stiffness *= f;
+  return f;
+}
+
 void State::reset(const Body& body) {
   u.assign(body.size(), Vec3::Zero());
   spring_offset.assign(body.springs.size(), 0.0);

@@ -76,6 +76,12 @@ std::vector<std::int32_t> pieces(std::size_t n, const std::vector<std::array<std
 // Rescales an existing body's stiffnesses to new parameters (calibration iterations reuse the geometry).
 void set_parameters(Body& body, const ModelParameters& parameters);
 
+// Rescales the springs flagged in `lattice` (both ends on a regular lattice, e.g. the plate) so that the lattice's
+// Young's modulus along z is E. A Bravais lattice deforms affinely, so its stiffness tensor is the sum over one
+// interior particle's springs, C = (1/2V) Σ k ℓ² n⊗n⊗n⊗n, plus the volumetric term's K_v δδ; E_z = 1/S_33. The
+// factor is found by bisection (the volumetric term is not scaled). Returns it (1 when no interior particle).
+double scale_lattice_to_modulus(Body& body, const std::vector<std::uint8_t>& lattice_particle, double E);
+
 // What the solver carries between increments (and the stress stage between layers).
 struct State {
   std::vector<Vec3> u;                     // m, displacement of each particle

@@ -479,6 +479,13 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   mp.youngs_modulus = m.youngs_modulus;
   const PeriodicBox box = periodic_box(bed.box);
   mechanics::Body body = mechanics::build_body(x, volume, box, pk.bonds, mp);
+  // The plate's lattice is not the powder's packing the calibration saw: its springs are scaled so the lattice has
+  // the material's E along z (the direction the part loads it).
+  {
+    std::vector<std::uint8_t> lattice(nb, 0);
+    for (std::size_t b = 0; b < nb; ++b) lattice[b] = p.state[pk.index[b]] == State::substrate;
+    res.substrate_spring_factor = mechanics::scale_lattice_to_modulus(body, lattice, m.youngs_modulus);
+  }
   res.springs = body.springs.size();
   res.bonds = pk.bonds.size();
   if (o.progress) o.progress(0.05);

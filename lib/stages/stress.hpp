@@ -65,6 +65,7 @@ struct StressResult {
   long cg_iterations = 0;
   double residual = 0.0;  // final relative residual
   bool converged = true;
+  double substrate_spring_factor = 1.0;  // the plate lattice's springs scaled by this to its E along z
   double cell_packing = 0.0;  // packing fraction used for the cell volumes of the powder-born particles
   // Part (non-substrate body particles): von Mises stress and plastic strain.
   double max_von_mises = 0.0, mean_von_mises = 0.0, max_plastic_strain = 0.0;

@@ -181,3 +181,36 @@ TEST(Body, RemovingTheRigidMotionLeavesTheDeformation) {
   const auto d_bend = remove_rigid_motion(x, bend);
   for (std::size_t i = 0; i < x.size(); ++i) EXPECT_LT((d[i] - d_bend[i]).norm(), 1e-12);
 }
+
+TEST(Body, ThePlateLatticeIsScaledToTheMaterialsModulusAlongZ) {
+  // A simple cubic lattice (the plate lpbf-deposit makes), bonded to its six neighbours, with the powder's factors.
+  const int N = 18;
+  const double a = 25e-6;
+  std::vector<Vec3> x;
+  for (int k = 0; k < N; ++k)
+    for (int j = 0; j < N; ++j)
+      for (int i = 0; i < N; ++i) x.push_back(Vec3(i * a, j * a, k * a));
+  auto at = [&](int i, int j, int k) { return static_cast<std::uint32_t>((k * N + j) * N + i); };
+  std::vector<std::array<std::uint32_t, 2>> bonds;
+  for (int k = 0; k < N; ++k)
+    for (int j = 0; j < N; ++j)
+      for (int i = 0; i < N; ++i) {
+        if (i + 1 < N) bonds.push_back({at(i, j, k), at(i + 1, j, k)});
+        if (j + 1 < N) bonds.push_back({at(i, j, k), at(i, j + 1, k)});
+        if (k + 1 < N) bonds.push_back({at(i, j, k), at(i, j, k + 1)});
+      }
+  Sample s;
+  s.position = x;
+  s.lo = Vec3::Constant(-0.5 * a);
+  s.hi = Vec3::Constant((N - 0.5) * a);
+  s.body = build_body(x, std::vector<double>(x.size(), a * a * a), PeriodicBox{Vec3::Constant(-1), Vec3::Constant(1), {}},
+                      bonds, ModelParameters{193e9, 1.12, 0.62, 0.5});
+  const double before = tensile_test(s, 2, 1e-4, 1.2 * a, {}).youngs_modulus;
+  const double f = scale_lattice_to_modulus(s.body, std::vector<std::uint8_t>(x.size(), 1), 193e9);
+  const double after = tensile_test(s, 2, 1e-4, 1.2 * a, {}).youngs_modulus;
+  EXPECT_GT(std::abs(before / 193e9 - 1.0), 0.05) << "the powder's factors do not fit the lattice";
+  // The affine modulus is the infinite lattice's; a finite block's free faces read higher by a surface term that
+  // falls as 1/N (measured: +6.4 % at N = 8, +5.0 % at 12, +3.5 % at 18).
+  EXPECT_NEAR(after / 193e9, 1.0, 0.04) << "factor " << f;
+  EXPECT_GT(after / 193e9, 1.0);
+}
