@@ -210,6 +210,21 @@ struct Reader {
 
   bool exists(const char* path) const { return H5Lexists(root, path, H5P_DEFAULT) > 0; }
 
+  // The names of a group's members, in name order.
+  std::vector<std::string> member_names(const char* group) const {
+    Handle g(H5Gopen2(root, group, H5P_DEFAULT), H5Gclose);
+    if (!g.valid()) fail(std::string("cannot open group ") + group);
+    std::vector<std::string> names;
+    H5Literate(
+        g.get(), H5_INDEX_NAME, H5_ITER_INC, nullptr,
+        [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
+          static_cast<std::vector<std::string>*>(data)->push_back(name);
+          return 0;
+        },
+        &names);
+    return names;
+  }
+
   std::string attr_string(hid_t obj, const char* name, bool required = true) const {
     if (H5Aexists(obj, name) <= 0) {
       if (required) fail(std::string("missing attribute '") + name + "'");
@@ -471,16 +486,7 @@ StageFile read_stage_file(const fs::path& path) {
 
   // Extra per-particle arrays: every other dataset under /particles/bed with one row per particle.
   {
-    Handle bed(H5Gopen2(root, "/particles/bed", H5P_DEFAULT), H5Gclose);
-    std::vector<std::string> names;
-    H5Literate(
-        bed.get(), H5_INDEX_NAME, H5_ITER_INC, nullptr,
-        [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
-          static_cast<std::vector<std::string>*>(data)->push_back(name);
-          return 0;
-        },
-        &names);
-    for (const auto& key : names) {
+    for (const auto& key : r.member_names("/particles/bed")) {
       if (is_standard_field(key)) continue;
       const std::string path = "/particles/bed/" + key;
       {
@@ -523,16 +529,7 @@ StageFile read_stage_file(const fs::path& path) {
 
   // Observables.
   if (r.exists("/observables")) {
-    Handle obs_group(H5Gopen2(root, "/observables", H5P_DEFAULT), H5Gclose);
-    std::vector<std::string> names;
-    H5Literate(
-        obs_group.get(), H5_INDEX_NAME, H5_ITER_INC, nullptr,
-        [](hid_t, const char* name, const H5L_info_t*, void* data) -> herr_t {
-          static_cast<std::vector<std::string>*>(data)->push_back(name);
-          return 0;
-        },
-        &names);
-    for (const auto& key : names) {
+    for (const auto& key : r.member_names("/observables")) {
       const std::string base = "/observables/" + key;
       Observable o;
       hsize_t samples = 0;

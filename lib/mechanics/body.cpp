@@ -651,7 +651,7 @@ ParticleStress particle_stress(const Body& body, const State& st, const std::vec
       // springs stands for it.
       const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eig(M[i], Eigen::EigenvaluesOnly);
       if (!(eig.eigenvalues()(0) > 1e-2 * eig.eigenvalues()(5))) {
-        out.plastic_strain[i] = std::abs(rhs[i][0] + rhs[i][1] + rhs[i][2]) > 0.0 ? mean_abs_plastic[i] : 0.0;
+        out.plastic_strain[i] = mean_abs_plastic[i];
         continue;
       }
       const Eigen::Matrix<double, 6, 1> e = M[i].completeOrthogonalDecomposition().solve(rhs[i]);
@@ -710,6 +710,18 @@ std::vector<Vec3> remove_rigid_motion(const std::vector<Vec3>& x, const std::vec
   const Vec3 w = A.completeOrthogonalDecomposition().solve(b);
   for (std::size_t i = 0; i < n; ++i) out[i] = u[i] - t - w.cross(x[i] - c);
   return out;
+}
+
+Distortion distortion(const std::vector<Vec3>& x, const std::vector<Vec3>& u) {
+  Distortion d;
+  if (x.empty()) return d;
+  double ss = 0.0;
+  for (const auto& v : remove_rigid_motion(x, u)) {
+    d.max = std::max(d.max, v.norm());
+    ss += v.squaredNorm();
+  }
+  d.rms = std::sqrt(ss / static_cast<double>(x.size()));
+  return d;
 }
 
 }  // namespace lpbf::mechanics

@@ -159,4 +159,10 @@ void support_free_body(const std::vector<Vec3>& position, Load& load);
 // is the distortion.
 std::vector<Vec3> remove_rigid_motion(const std::vector<Vec3>& position, const std::vector<Vec3>& u);
 
+// The largest and the root-mean-square length of u with its rigid-body motion removed (0, 0 for no particles).
+struct Distortion {
+  double max = 0.0, rms = 0.0;  // m
+};
+Distortion distortion(const std::vector<Vec3>& position, const std::vector<Vec3>& u);
+
 }  // namespace lpbf::mechanics

@@ -102,10 +102,12 @@ Calibration calibrate(Sample& s, const CalibrationTargets& t, double grip,
   mp.youngs_modulus = t.youngs_modulus;
   const SolveOptions elastic;
   const double e0 = 1e-4;
+  // E and ν of the sample with a unit spring factor and volumetric ratio `ratio` (E scales with the factor).
   auto measure = [&](double ratio) {
-    mp.spring_factor = 1.0;
-    mp.volumetric_ratio = ratio;
-    set_parameters(s.body, mp);
+    ModelParameters q = mp;
+    q.spring_factor = 1.0;
+    q.volumetric_ratio = ratio;
+    set_parameters(s.body, q);
     // Along x, y and z: the deposited packing is anisotropic (z, the direction of gravity, is stiffer).
     const auto a = tensile_test(s, 0, e0, grip, elastic);
     const auto b = tensile_test(s, 1, e0, grip, elastic);
@@ -150,11 +152,9 @@ Calibration calibrate(Sample& s, const CalibrationTargets& t, double grip,
   mp.volumetric_ratio = ratio * mp.spring_factor;
   set_parameters(s.body, mp);
   {
-    const ModelParameters calibrated = mp;  // measure() works on mp with a unit spring factor; E scales with it
     const auto check = measure(ratio);
-    c.youngs_modulus = check[0] * calibrated.spring_factor;
+    c.youngs_modulus = check[0] * mp.spring_factor;
     c.poisson_ratio = check[1];
-    mp = calibrated;
     set_parameters(s.body, mp);
   }
   // Yield: the plateau is homogeneous of degree one in the yield elongations, so one test fixes the factor.

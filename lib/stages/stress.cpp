@@ -677,14 +677,9 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
     run(part_body, part_state, pl);
     std::vector<Vec3> du(keep.size());
     for (std::size_t k = 0; k < keep.size(); ++k) du[k] = part_state.u[k] - before[k];
-    const auto dist = mechanics::remove_rigid_motion(xp, du);
-    double mx = 0.0, ss = 0.0;
-    for (const auto& v : dist) {
-      mx = std::max(mx, v.norm());
-      ss += v.squaredNorm();
-    }
-    res.distortion_after_release = mx;
-    res.rms_distortion_after_release = std::sqrt(ss / static_cast<double>(dist.size()));
+    const auto dist = mechanics::distortion(xp, du);
+    res.distortion_after_release = dist.max;
+    res.rms_distortion_after_release = dist.rms;
     out_body = keep;
     final_body = &part_body;
     final_state = &part_state;
@@ -779,14 +774,9 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
         vms.push_back(ps.von_mises[kk]);
       }
     if (!xs.empty()) {
-      const auto d = mechanics::remove_rigid_motion(xs, us);
-      double mx = 0.0, ss = 0.0;
-      for (const auto& v : d) {
-        mx = std::max(mx, v.norm());
-        ss += v.squaredNorm();
-      }
-      res.shape_distortion = mx;
-      res.rms_shape_distortion = std::sqrt(ss / static_cast<double>(d.size()));
+      const auto d = mechanics::distortion(xs, us);
+      res.shape_distortion = d.max;
+      res.rms_shape_distortion = d.rms;
       const auto k = static_cast<std::ptrdiff_t>(0.99 * static_cast<double>(vms.size() - 1));
       std::nth_element(vms.begin(), vms.begin() + k, vms.end());
       res.p99_von_mises = vms[static_cast<std::size_t>(k)];
