@@ -8,7 +8,10 @@ packages=(
   libeigen3-dev libcgal-dev libhdf5-dev libcli11-dev libvtk9-dev libgtest-dev libbenchmark-dev
   nlohmann-json3-dev libtomlplusplus-dev libpolyclipping-dev
   gnuplot-nox hdf5-tools python3 python3-h5py python3-numpy libsuitesparse-dev calculix-ccx
+  libopenblas0-serial
 )
+# libopenblas0-serial: an optimised BLAS behind libblas.so.3 for CHOLMOD's supernodal factorisation in lpbf-stress
+# (Debian's reference BLAS makes the factorisation and its triangular solves 2-3x slower; docs/validation/stress.md).
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(liggghts hyperfine)
 fi

@@ -137,8 +137,11 @@ int main(int argc, char** argv) {
     r["cell_packing"] = res.cell_packing;
     r["substrate_spring_factor"] = res.substrate_spring_factor;
     r["solver"] = {{"increments", res.increments},
-                   {"newton_iterations", res.newton_iterations},
-                   {"cg_iterations", res.cg_iterations},
+                   {"method", "nonlinear conjugate gradients (Polak-Ribiere+)"},
+                   {"preconditioner", res.preconditioner},
+                   {"iterations", res.iterations},
+                   {"residual_evaluations", res.residual_evaluations},
+                   {"line_search_evaluations", res.line_search_evaluations},
                    {"relative_residual", res.residual},
                    {"tolerance", tolerance},
                    {"converged", res.converged}};

@@ -2,12 +2,13 @@
 #include "mechanics/body.hpp"
 
 #include <Eigen/Dense>
-#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/IterativeLinearSolvers>  // the incomplete-Cholesky and Jacobi fallbacks
 #include <Eigen/Sparse>
 #ifdef LPBF_HAVE_CHOLMOD
 #include <Eigen/CholmodSupport>
 #endif
 #include <algorithm>
+#include <limits>
 #include <memory>
 #include <cmath>
 #include <numeric>
@@ -253,33 +254,40 @@ double volumetric_strain(const Body& body, const State& st, const std::vector<do
   return e - 3.0 * eth[i] - st.volumetric_offset[i];
 }
 
+std::vector<double> yield_elongations(const Body& body, const Load& load, const SolveOptions& o) {
+  std::vector<double> ey(body.springs.size(), std::numeric_limits<double>::infinity());
+  if (o.yield_stress)
+    for (std::size_t s = 0; s < body.springs.size(); ++s) {
+      const Spring& sp = body.springs[s];
+      const double T = 0.5 * (load.temperature[sp.i] + load.temperature[sp.j]);
+      ey[s] = body.yield_factor * o.yield_stress(T) / body.youngs_modulus * sp.length;
+    }
+  return ey;
+}
+
 namespace {
 
-// Return mapping of one spring: the elastic elongation after yielding, and the plastic increment.
+// Return mapping of one spring: the elastic elongation after yielding at ±e_y, and the plastic increment.
 struct Mapped {
   double e, dp;
   bool yielded;
 };
-Mapped return_map(const Body& body, const Spring& sp, double e_trial, const Load& load, const SolveOptions& o) {
-  if (!o.yield_stress) return {e_trial, 0.0, false};
-  const double T = 0.5 * (load.temperature[sp.i] + load.temperature[sp.j]);
-  const double ey = body.yield_factor * o.yield_stress(T) / body.youngs_modulus * sp.length;
+Mapped return_map(double e_trial, double ey) {
   if (std::abs(e_trial) <= ey) return {e_trial, 0.0, false};
   const double e = std::copysign(ey, e_trial);
   return {e, e_trial - e, true};
 }
 
-}  // namespace
-
-double internal_forces(const Body& body, const State& st, const Load& load, const SolveOptions& o, std::vector<Vec3>& F,
-                       std::vector<double>* plastic_trial, std::vector<std::uint8_t>* yielded, std::size_t* yielding) {
+double internal_forces_at(const Body& body, const State& st, const Load& load, const std::vector<double>& ey,
+                          std::vector<Vec3>& F, std::vector<double>* plastic_trial, std::vector<std::uint8_t>* yielded,
+                          std::size_t* yielding) {
   const std::size_t n = body.size();
   F.assign(n, Vec3::Zero());
   double scale = 0.0;
   if (yielding) *yielding = 0;
   for (std::size_t s = 0; s < body.springs.size(); ++s) {
     const Spring& sp = body.springs[s];
-    const auto m = return_map(body, sp, spring_elongation(body, st, load.thermal_strain, s), load, o);
+    const auto m = return_map(spring_elongation(body, st, load.thermal_strain, s), ey[s]);
     if (plastic_trial) (*plastic_trial)[s] = st.spring_plastic[s] + m.dp;
     if (yielded) (*yielded)[s] = m.yielded;
     if (yielding) *yielding += m.yielded;
@@ -304,12 +312,20 @@ double internal_forces(const Body& body, const State& st, const Load& load, cons
   return std::sqrt(scale);
 }
 
+}  // namespace
+
+double internal_forces(const Body& body, const State& st, const Load& load, const SolveOptions& o, std::vector<Vec3>& F,
+                       std::vector<double>* plastic_trial, std::vector<std::uint8_t>* yielded, std::size_t* yielding) {
+  return internal_forces_at(body, st, load, yield_elongations(body, load, o), F, plastic_trial, yielded, yielding);
+}
+
 double incremental_energy(const Body& body, const State& st, const Load& load, const SolveOptions& o) {
+  const auto ey = yield_elongations(body, load, o);
   double w = 0.0;
   for (std::size_t s = 0; s < body.springs.size(); ++s) {
     const Spring& sp = body.springs[s];
     const double et = spring_elongation(body, st, load.thermal_strain, s);
-    const auto m = return_map(body, sp, et, load, o);
+    const auto m = return_map(et, ey[s]);
     // Past yield the energy grows linearly: k e_y |e_t| − ½ k e_y² (equal value and slope at |e_t| = e_y).
     w += m.yielded ? sp.stiffness * (std::abs(m.e) * std::abs(et) - 0.5 * m.e * m.e) : 0.5 * sp.stiffness * et * et;
   }
@@ -325,132 +341,52 @@ double incremental_energy(const Body& body, const State& st, const Load& load, c
 
 namespace {
 
-// The preconditioner of the conjugate gradients: a complete (supernodal, CHOLMOD) Cholesky factorisation of the
-// first tangent of a solve where available, else incomplete Cholesky, else Jacobi. Factorised once per solve:
-// later tangents differ only in the springs that yield, so the first one's factor stays a close approximation.
-struct Preconditioner {
+// The preconditioner: a complete (supernodal, CHOLMOD) Cholesky factorisation of the elastic stiffness where
+// available, else incomplete Cholesky, else Jacobi. Factorised once per solve: the plastic stiffness differs only
+// in the springs that yield, so the elastic factor stays a close approximation of it.
+class Preconditioner {
+ public:
+  explicit Preconditioner(const Eigen::SparseMatrix<double>& K) {
+#ifdef LPBF_HAVE_CHOLMOD
+    cholmod_ = std::make_unique<Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>>();
+    cholmod_->compute(K);
+    if (cholmod_->info() == Eigen::Success) return;
+    cholmod_.reset();
+#endif
+    ic_ = std::make_unique<IC>();
+    ic_->compute(K);
+    if (ic_->info() == Eigen::Success) return;
+    ic_.reset();  // incomplete Cholesky broke down: Jacobi
+    jacobi_ = std::make_unique<Eigen::DiagonalPreconditioner<double>>();
+    jacobi_->compute(K);
+  }
+  std::string name() const {
+#ifdef LPBF_HAVE_CHOLMOD
+    if (cholmod_) return "cholmod";
+#endif
+    return ic_ ? "incomplete-cholesky" : "jacobi";
+  }
+  Eigen::VectorXd apply(const Eigen::VectorXd& r) const {
+#ifdef LPBF_HAVE_CHOLMOD
+    if (cholmod_) return cholmod_->solve(r);
+#endif
+    if (ic_) return ic_->solve(r);
+    return jacobi_->solve(r);
+  }
+
+ private:
   using IC = Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::AMDOrdering<int>>;
 #ifdef LPBF_HAVE_CHOLMOD
-  std::shared_ptr<Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> cholmod;
+  std::unique_ptr<Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>> cholmod_;
 #endif
-  std::shared_ptr<IC> ic;
-  std::shared_ptr<Eigen::DiagonalPreconditioner<double>> jacobi;
-  bool ready() const {
-#ifdef LPBF_HAVE_CHOLMOD
-    if (cholmod) return true;
-#endif
-    return ic || jacobi;
-  }
+  std::unique_ptr<IC> ic_;
+  std::unique_ptr<Eigen::DiagonalPreconditioner<double>> jacobi_;
 };
 
-SolveReport solve_with(const Body& body, State& st, const Load& load, const SolveOptions& o, Preconditioner& pre);
-
-// The tangent stiffness as an operator on the free degrees of freedom (y = K x), without assembling it: the
-// springs (yielding ones at `yield_tangent` of their stiffness) and the volumetric term. CG needs only this once
-// the preconditioner is factorised.
-struct TangentOperator {
-  const Body& body;
-  const std::vector<int>& dof;
-  const std::vector<std::uint8_t>& yielded;
-  double yield_tangent;
-  Eigen::Index n;
-  Eigen::Index cols() const { return n; }
-  Eigen::Index rows() const { return n; }
-  Vec3 at(const Eigen::VectorXd& x, std::uint32_t i) const {
-    Vec3 v;
-    for (int a = 0; a < 3; ++a) v[a] = dof[3 * i + a] >= 0 ? x[dof[3 * i + a]] : 0.0;
-    return v;
-  }
-  void add(Eigen::VectorXd& y, std::uint32_t i, const Vec3& f) const {
-    for (int a = 0; a < 3; ++a)
-      if (dof[3 * i + a] >= 0) y[dof[3 * i + a]] += f[a];
-  }
-  Eigen::VectorXd operator*(const Eigen::VectorXd& x) const {
-    Eigen::VectorXd y = Eigen::VectorXd::Zero(n);
-    for (std::size_t s = 0; s < body.springs.size(); ++s) {
-      const Spring& sp = body.springs[s];
-      const double k = yielded[s] ? yield_tangent * sp.stiffness : sp.stiffness;
-      const double f = k * sp.n.dot(at(x, sp.j) - at(x, sp.i));
-      add(y, sp.j, f * sp.n);
-      add(y, sp.i, -f * sp.n);
-    }
-    if (body.volumetric_modulus > 0.0)
-      for (std::uint32_t i = 0; i < body.size(); ++i) {
-        const auto b0 = body.vol_start[i], b1 = body.vol_start[i + 1];
-        if (b0 == b1) continue;
-        const Vec3 xi = at(x, i);
-        double e = 0.0;
-        Vec3 sum = Vec3::Zero();
-        for (auto k = b0; k < b1; ++k) {
-          e += body.vol_g[k].dot(at(x, body.vol_nb[k]) - xi);
-          sum += body.vol_g[k];
-        }
-        const double c = body.volumetric_modulus * body.volume[i] * e;
-        for (auto k = b0; k < b1; ++k) add(y, body.vol_nb[k], c * body.vol_g[k]);
-        add(y, i, -c * sum);
-      }
-    return y;
-  }
-};
-
-}  // namespace
-
-SolveReport solve(const Body& body, State& st, const Load& load, const SolveOptions& o) {
-  Preconditioner pre;
-  return solve_with(body, st, load, o, pre);
-}
-
-namespace {
-
-SolveReport solve_with(const Body& body, State& st, const Load& load, const SolveOptions& o, Preconditioner& pre) {
-  if (o.yield_stress && o.elastic_predictor) {
-    // The elastic solution first: its displacements are those of the plastic one where the body is free to
-    // contract (floating pieces, free surfaces), a start that saves most of the plastic Newton iterations.
-    SolveOptions e = o;
-    e.yield_stress = nullptr;
-    e.tolerance = std::max(o.tolerance, 1e-4);
-    State trial = st;
-    const auto r = solve_with(body, trial, load, e, pre);
-    if (r.converged) st.u = trial.u;
-    SolveOptions p = o;
-    p.elastic_predictor = false;
-    auto rep = solve_with(body, st, load, p, pre);
-    rep.newton_iterations += r.newton_iterations;
-    rep.cg_iterations += r.cg_iterations;
-    return rep;
-  }
-  // A yielding spring has no stiffness along its flow; 3 % of it keeps the tangent well conditioned (the
-  // residual, not the tangent, decides the answer).
-  const double yield_tangent = 0.03;
-  const std::size_t n = body.size();
-  if (st.u.size() != n || st.spring_offset.size() != body.springs.size())
-    throw Error("mechanics: the state does not belong to this body");
-  if (load.thermal_strain.size() != n || load.fixed.size() != n || load.temperature.size() != n)
-    throw Error("mechanics: the load does not belong to this body");
-  // Free degrees of freedom; prescribed ones set now.
-  std::vector<int> dof(3 * n, -1);
-  int nfree = 0;
-  for (std::size_t i = 0; i < n; ++i)
-    for (int a = 0; a < 3; ++a) {
-      if (load.fixed[i][a]) {
-        st.u[i][a] = load.prescribed.empty() ? 0.0 : load.prescribed[i][a];
-      } else {
-        dof[3 * i + a] = nfree++;
-      }
-    }
-  SolveReport rep;
-  if (nfree == 0) {  // everything prescribed: the return mapping alone
-    std::vector<Vec3> F;
-    std::vector<double> plastic(body.springs.size());
-    internal_forces(body, st, load, o, F, &plastic, nullptr, &rep.yielding);
-    st.spring_plastic = plastic;
-    rep.converged = true;
-    return rep;
-  }
-  const double K = body.volumetric_modulus;
-  std::vector<double> plastic_trial(body.springs.size());
-  std::vector<std::uint8_t> yielded(body.springs.size());
-  Eigen::VectorXd R(nfree), du(nfree);
+// The elastic stiffness on the free degrees of freedom: the springs' k n nᵀ blocks and the volumetric term's
+// K_v V_i g gᵀ over each particle's neighbourhood, with a floor on the diagonal (1e-12 of its mean) so that a
+// degree of freedom no spring holds does not break the factorisation (it moves nothing that is held).
+Eigen::SparseMatrix<double> elastic_stiffness(const Body& body, const std::vector<int>& dof, int nfree) {
   std::vector<Eigen::Triplet<double>> trip;
   auto add_block = [&](std::uint32_t a, std::uint32_t b, const Eigen::Matrix3d& m) {
     for (int p = 0; p < 3; ++p) {
@@ -462,117 +398,153 @@ SolveReport solve_with(const Body& body, State& st, const Load& load, const Solv
       }
     }
   };
-  std::vector<Vec3> F;
-  // Residual R = −∂W/∂u at the current u (trial plastic state from the committed one), on the free DOFs; returns
-  // the norm of the internal forces (the scale the residual is measured against).
-  auto residual = [&]() {
-    const double scale = internal_forces(body, st, load, o, F, &plastic_trial, &yielded, &rep.yielding);
-    R.setZero();
+  for (const Spring& sp : body.springs) {
+    const Eigen::Matrix3d m = sp.stiffness * sp.n * sp.n.transpose();
+    add_block(sp.i, sp.i, m);
+    add_block(sp.j, sp.j, m);
+    add_block(sp.i, sp.j, -m);
+    add_block(sp.j, sp.i, -m);
+  }
+  if (body.volumetric_modulus > 0.0)
+    for (std::uint32_t i = 0; i < body.size(); ++i) {
+      const auto b0 = body.vol_start[i], b1 = body.vol_start[i + 1];
+      if (b0 == b1) continue;
+      const double c = body.volumetric_modulus * body.volume[i];
+      Vec3 gi = Vec3::Zero();
+      for (auto k = b0; k < b1; ++k) gi -= body.vol_g[k];
+      auto node = [&](std::uint32_t k) { return k == b1 ? i : body.vol_nb[k]; };
+      auto gvec = [&](std::uint32_t k) -> Vec3 { return k == b1 ? gi : body.vol_g[k]; };
+      for (auto a = b0; a <= b1; ++a)
+        for (auto b = b0; b <= b1; ++b) add_block(node(a), node(b), c * gvec(a) * gvec(b).transpose());
+    }
+  std::vector<double> diag(static_cast<std::size_t>(nfree), 0.0);
+  for (const auto& t : trip)
+    if (t.row() == t.col()) diag[static_cast<std::size_t>(t.row())] += t.value();
+  const double mean = std::accumulate(diag.begin(), diag.end(), 0.0) / nfree;
+  for (int r = 0; r < nfree; ++r) trip.emplace_back(r, r, 1e-12 * mean);
+  Eigen::SparseMatrix<double> K(nfree, nfree);
+  K.setFromTriplets(trip.begin(), trip.end());
+  return K;
+}
+
+// The incremental energy W(u) (quadratic springs that turn linear past yield, plus the volumetric term) is convex,
+// and its gradient is −R(u). It is minimised by preconditioned nonlinear conjugate gradients (Polak–Ribière+,
+// Nocedal & Wright 2006, §5.2; restarted on a non-descent direction), each step an exact line search. On an
+// elastic body with the exact factor this is one step; with plasticity the elastic factor preconditions the
+// iteration, which costs one triangular solve per step. (Newton on a tangent that keeps a yielding spring's
+// stiffness, each step an inner CG solve, converged no faster per step and cost about 13 solves each: 4× slower.)
+class Minimiser {
+ public:
+  Minimiser(const Body& body, State& st, const Load& load, const SolveOptions& o) : body_(body), st_(st), load_(load), o_(o) {
+    const std::size_t n = body.size();
+    if (st.u.size() != n || st.spring_offset.size() != body.springs.size())
+      throw Error("mechanics: the state does not belong to this body");
+    if (load.thermal_strain.size() != n || load.fixed.size() != n || load.temperature.size() != n)
+      throw Error("mechanics: the load does not belong to this body");
+    dof_.assign(3 * n, -1);
     for (std::size_t i = 0; i < n; ++i)
-      for (int p = 0; p < 3; ++p)
-        if (dof[3 * i + p] >= 0) R[dof[3 * i + p]] = F[i][p];
-    return scale;
-  };
-  auto tangent = [&]() {
-    trip.clear();
-    for (std::size_t s = 0; s < body.springs.size(); ++s) {
-      const Spring& sp = body.springs[s];
-      const double k = yielded[s] ? yield_tangent * sp.stiffness : sp.stiffness;
-      const Eigen::Matrix3d m = k * sp.n * sp.n.transpose();
-      add_block(sp.i, sp.i, m);
-      add_block(sp.j, sp.j, m);
-      add_block(sp.i, sp.j, -m);
-      add_block(sp.j, sp.i, -m);
-    }
-    if (K > 0.0)
-      for (std::uint32_t i = 0; i < n; ++i) {
-        const auto b0 = body.vol_start[i], b1 = body.vol_start[i + 1];
-        if (b0 == b1) continue;
-        const double c = K * body.volume[i];
-        Vec3 gi = Vec3::Zero();
-        for (auto k = b0; k < b1; ++k) gi -= body.vol_g[k];
-        auto node = [&](std::uint32_t k) { return k == b1 ? i : body.vol_nb[k]; };
-        auto gvec = [&](std::uint32_t k) -> Vec3 { return k == b1 ? gi : body.vol_g[k]; };
-        for (auto a = b0; a <= b1; ++a)
-          for (auto b = b0; b <= b1; ++b) add_block(node(a), node(b), c * gvec(a) * gvec(b).transpose());
-      }
-    // A floor on the diagonal (1e-12 of its mean) keeps a degree of freedom no spring holds from breaking the
-    // factorisation; it moves nothing that is held.
-    std::vector<double> diag(static_cast<std::size_t>(nfree), 0.0);
-    for (const auto& t : trip)
-      if (t.row() == t.col()) diag[static_cast<std::size_t>(t.row())] += t.value();
-    const double mean = std::accumulate(diag.begin(), diag.end(), 0.0) / nfree;
-    for (int r = 0; r < nfree; ++r) trip.emplace_back(r, r, 1e-12 * mean);
-    Eigen::SparseMatrix<double> A(nfree, nfree);
-    A.setFromTriplets(trip.begin(), trip.end());
-    return A;
-  };
-  double scale = residual();
-  double first = R.norm();
-  for (rep.newton_iterations = 0; rep.newton_iterations <= o.max_newton; ++rep.newton_iterations) {
-    const double rn = R.norm();
-    // Relative to the internal forces, or to the load's first out-of-balance force where those vanish (a free
-    // body's stress-free expansion).
-    const double ref = std::max(scale, 1e-6 * first);
-    rep.residual = ref > 0.0 ? rn / ref : rn;
-    if (rn <= o.tolerance * std::max(ref, 1e-300) || rn == 0.0) {
-      rep.converged = true;
-      break;
-    }
-    if (rep.newton_iterations == o.max_newton) break;
-    if (!(rn < 1e6 * std::max(first, 1e-300))) throw Error("mechanics: the equilibrium iteration diverged");
-    Eigen::SparseMatrix<double> A;
-    if (!pre.ready()) A = tangent();  // assembled once, for the factorisation
-    // Inexact Newton (Eisenstat & Walker 1996): each linear solve to a fixed relative residual (the forcing term),
-    // by conjugate gradients with an incomplete Cholesky preconditioner factorised once per solve (and shared
-    // with the elastic predictor): the tangent changes little between iterations. CG on the soft modes of a thin
-    // floating piece stalls near 1e-3, so tighter solves cost far more than extra Newton steps.
-    if (!pre.ready()) {
-#ifdef LPBF_HAVE_CHOLMOD
-      pre.cholmod = std::make_shared<Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>, Eigen::Lower>>();
-      pre.cholmod->compute(A);
-      if (pre.cholmod->info() != Eigen::Success) pre.cholmod.reset();
-#endif
-      if (!pre.ready()) {
-        pre.ic = std::make_shared<Preconditioner::IC>();
-        pre.ic->compute(A);
-        if (pre.ic->info() != Eigen::Success) {  // incomplete Cholesky broke down: Jacobi
-          pre.ic.reset();
-          pre.jacobi = std::make_shared<Eigen::DiagonalPreconditioner<double>>();
-          pre.jacobi->compute(A);
+      for (int a = 0; a < 3; ++a) {
+        if (load.fixed[i][a]) {
+          st.u[i][a] = load.prescribed.empty() ? 0.0 : load.prescribed[i][a];
+        } else {
+          dof_[3 * i + a] = nfree_++;
         }
       }
+    plastic_trial_.resize(body.springs.size());
+    ey_ = yield_elongations(body, load, o);
+  }
+
+  // Everything prescribed: the return mapping alone.
+  SolveReport commit_prescribed() {
+    SolveReport rep;
+    std::vector<Vec3> F;
+    internal_forces_at(body_, st_, load_, ey_, F, &plastic_trial_, nullptr, &rep.yielding);
+    st_.spring_plastic = plastic_trial_;
+    rep.converged = true;
+    return rep;
+  }
+
+  SolveReport run(const Preconditioner& pre) {
+    SolveReport rep;
+    double scale = residual(rep);
+    const double first = R_.norm();
+    Eigen::VectorXd z = pre.apply(R_), d = z, R_old;
+    double zr = z.dot(R_);
+    for (rep.iterations = 0;; ++rep.iterations) {
+      const double rn = R_.norm();
+      // Relative to the internal forces, or to the load's first out-of-balance force where those vanish (a free
+      // body's stress-free expansion).
+      const double ref = std::max(scale, 1e-6 * first);
+      rep.residual = ref > 0.0 ? rn / ref : rn;
+      if (rn <= o_.tolerance * std::max(ref, 1e-300) || rn == 0.0) {
+        rep.converged = true;
+        break;
+      }
+      if (rep.iterations == o_.max_iterations) break;
+      if (!(rn < 1e6 * std::max(first, 1e-300))) throw Error("mechanics: the equilibrium iteration diverged");
+      if (!d.allFinite()) throw Error("mechanics: the linear solve failed (singular stiffness: a body with no supports?)");
+      R_old = R_;
+      line_search(d, rep);
+      scale = residual(rep);
+      const Eigen::VectorXd z_new = pre.apply(R_);
+      const double beta = std::max(0.0, z_new.dot(R_ - R_old) / zr);
+      d = z_new + beta * d;
+      if (!(d.dot(R_) > 0.0)) d = z_new;  // not a descent direction: restart
+      z = z_new;
+      zr = z.dot(R_);
     }
-    du.setZero();
-    Eigen::Index iters = o.max_cg;
-    double err = o.forcing;
-    const TangentOperator K_t{body, dof, yielded, yield_tangent, nfree};
-#ifdef LPBF_HAVE_CHOLMOD
-    if (pre.cholmod)
-      Eigen::internal::conjugate_gradient(K_t, R, du, *pre.cholmod, iters, err);
-    else
-#endif
-    if (pre.ic)
-      Eigen::internal::conjugate_gradient(K_t, R, du, *pre.ic, iters, err);
-    else
-      Eigen::internal::conjugate_gradient(K_t, R, du, *pre.jacobi, iters, err);
-    rep.cg_iterations += iters;
-    if (!du.allFinite()) throw Error("mechanics: the linear solve failed (singular stiffness: a body with no supports?)");
-    // Line search on the incremental energy, which is convex (quadratic springs that turn linear past yield):
-    // the step t where its derivative along du, −R(u + t du)·du, vanishes (bracketed, then regula falsi). Newton
-    // with it cannot cycle between yielded and elastic sets.
-    const std::vector<Vec3> u0 = st.u;
-    auto set_step = [&](double t) {
-      for (std::size_t i = 0; i < n; ++i)
-        for (int a = 0; a < 3; ++a)
-          if (dof[3 * i + a] >= 0) st.u[i][a] = u0[i][a] + t * du[dof[3 * i + a]];
-    };
+    if (rep.converged) st_.spring_plastic = plastic_trial_;
+    return rep;
+  }
+
+ private:
+  // R = −∂W/∂u at the current u (trial plastic state from the committed one) on the free DOFs; returns the norm
+  // of the internal forces (the scale the residual is measured against).
+  double residual(SolveReport& rep) {
+    ++rep.residual_evaluations;
+    const double scale = internal_forces_at(body_, st_, load_, ey_, F_, &plastic_trial_, nullptr, &rep.yielding);
+    R_.setZero(nfree_);
+    for (std::size_t i = 0; i < body_.size(); ++i)
+      for (int p = 0; p < 3; ++p)
+        if (dof_[3 * i + p] >= 0) R_[dof_[3 * i + p]] = F_[i][p];
+    return scale;
+  }
+  // u ← u + t d at the t where W's derivative along d vanishes (bracketed, then regula falsi; exact in one step
+  // where W is quadratic along d). Along the line each spring's elongation and each particle's volumetric strain
+  // are linear in t, e(t) = e₀ + t ė, so W'(t) = Σ k m(e(t)) ė + Σ K_v V ε_v(t) ε̇_v needs no force assembly.
+  void line_search(const Eigen::VectorXd& d, SolveReport& rep) {
+    const std::size_t n = body_.size();
+    std::vector<Vec3> du(n, Vec3::Zero());
+    for (std::size_t i = 0; i < n; ++i)
+      for (int a = 0; a < 3; ++a)
+        if (dof_[3 * i + a] >= 0) du[i][a] = d[dof_[3 * i + a]];
+    const std::size_t ns = body_.springs.size();
+    std::vector<double> e0(ns), de(ns);
+    for (std::size_t s = 0; s < ns; ++s) {
+      const Spring& sp = body_.springs[s];
+      e0[s] = spring_elongation(body_, st_, load_.thermal_strain, s);
+      de[s] = (du[sp.j] - du[sp.i]).dot(sp.n);
+    }
+    std::vector<double> v0, dv;
+    if (body_.volumetric_modulus > 0.0) {
+      v0.assign(n, 0.0);
+      dv.assign(n, 0.0);
+      for (std::uint32_t i = 0; i < n; ++i) {
+        v0[i] = volumetric_strain(body_, st_, load_.thermal_strain, i);
+        for (auto k = body_.vol_start[i]; k < body_.vol_start[i + 1]; ++k)
+          dv[i] += body_.vol_g[k].dot(du[body_.vol_nb[k]] - du[i]);
+      }
+    }
     auto derivative = [&](double t) {
-      set_step(t);
-      residual();
-      return -R.dot(du);
+      ++rep.line_search_evaluations;
+      double g = 0.0;
+      for (std::size_t s = 0; s < ns; ++s)
+        if (de[s] != 0.0) g += body_.springs[s].stiffness * return_map(e0[s] + t * de[s], ey_[s]).e * de[s];
+      for (std::size_t i = 0; i < dv.size(); ++i)
+        if (dv[i] != 0.0) g += body_.volumetric_modulus * body_.volume[i] * (v0[i] + t * dv[i]) * dv[i];
+      return g;
     };
-    const double g0 = -R.dot(du);  // < 0: du descends
+    const double g0 = derivative(0.0);  // < 0: d descends
     double t_lo = 0.0, g_lo = g0, t_hi = 1.0, g_hi = derivative(1.0);
     while (g_hi < 0.0 && t_hi < 64.0) {  // still descending at the full step: go further
       t_lo = t_hi;
@@ -582,28 +554,100 @@ SolveReport solve_with(const Body& body, State& st, const Load& load, const Solv
     }
     double t = t_hi;
     if (g_hi > 0.0 && g0 < 0.0) {
-      for (int ls = 0; ls < 8; ++ls) {
+      int side = 0;  // Illinois: an end kept twice has its derivative halved, so the bracket closes from both sides
+      for (int ls = 0; ls < 40; ++ls) {
         t = t_lo - g_lo * (t_hi - t_lo) / (g_hi - g_lo);
         if (!(t > t_lo && t < t_hi)) t = 0.5 * (t_lo + t_hi);
         const double g = derivative(t);
-        if (std::abs(g) < 1e-3 * std::abs(g0)) break;
+        if (std::abs(g) < 1e-6 * std::abs(g0)) break;
         if (g < 0.0) {
           t_lo = t;
           g_lo = g;
+          if (side == -1) g_hi *= 0.5;
+          side = -1;
         } else {
           t_hi = t;
           g_hi = g;
+          if (side == 1) g_lo *= 0.5;
+          side = 1;
         }
       }
     }
-    set_step(t);
-    scale = residual();
+    for (std::size_t i = 0; i < n; ++i) st_.u[i] += t * du[i];
   }
-  if (rep.converged) st.spring_plastic = plastic_trial;
+
+  const Body& body_;
+  State& st_;
+  const Load& load_;
+  const SolveOptions& o_;
+  std::vector<int> dof_;
+  int nfree_ = 0;
+  std::vector<double> plastic_trial_, ey_;  // trial plastic elongations; yield elongations (∞: elastic)
+  std::vector<Vec3> F_;
+  Eigen::VectorXd R_;
+};
+
+}  // namespace
+
+struct Equilibrium::Factor {
+  Preconditioner pre;
+};
+
+Equilibrium::Equilibrium(const Body& body, const std::vector<std::array<std::uint8_t, 3>>& fixed)
+    : body_(body), fixed_(fixed) {
+  if (fixed.size() != body.size()) throw Error("mechanics: the supports do not belong to this body");
+  std::vector<int> dof(3 * body.size(), -1);
+  int nfree = 0;
+  for (std::size_t i = 0; i < body.size(); ++i)
+    for (int a = 0; a < 3; ++a)
+      if (!fixed[i][a]) dof[3 * i + a] = nfree++;
+  if (nfree > 0) factor_ = std::make_unique<Factor>(Factor{Preconditioner(elastic_stiffness(body, dof, nfree))});
+}
+
+Equilibrium::~Equilibrium() = default;
+
+SolveReport Equilibrium::solve(State& st, const Load& load, const SolveOptions& o) const {
+  if (load.fixed != fixed_) throw Error("mechanics: the load's supports are not those the stiffness was factorised on");
+  Minimiser plastic(body_, st, load, o);
+  if (!factor_) return plastic.commit_prescribed();
+  const Preconditioner& pre = factor_->pre;
+  SolveReport predictor;
+  if (o.yield_stress && o.elastic_predictor) {
+    // The elastic solution first (one step with the exact factor): its displacements are those of the plastic
+    // one where the body is free to contract (floating pieces, free surfaces), a start that saves most of the
+    // plastic iterations.
+    SolveOptions e = o;
+    e.yield_stress = nullptr;
+    e.tolerance = std::max(o.tolerance, 1e-4);
+    State trial = st;
+    predictor = Minimiser(body_, trial, load, e).run(pre);
+    if (predictor.converged) st.u = trial.u;
+  }
+  auto rep = plastic.run(pre);
+  rep.iterations += predictor.iterations;
+  rep.residual_evaluations += predictor.residual_evaluations;
+  rep.line_search_evaluations += predictor.line_search_evaluations;
+  rep.preconditioner = pre.name();
   return rep;
 }
 
-}  // namespace
+void solve_increments(const Equilibrium& eq, State& st, Load& load, const SolveOptions& o, int steps,
+                      const std::function<void(int, Load&)>& set_load,
+                      const std::function<void(int, const SolveReport&)>& after) {
+  std::vector<Vec3> last_step;
+  for (int k = 1; k <= steps; ++k) {
+    const std::vector<Vec3> before = st.u;
+    for (std::size_t i = 0; i < last_step.size(); ++i) st.u[i] += last_step[i];  // prescribed ones are reset
+    set_load(k, load);
+    after(k, eq.solve(st, load, o));
+    last_step.resize(st.u.size());
+    for (std::size_t i = 0; i < st.u.size(); ++i) last_step[i] = st.u[i] - before[i];
+  }
+}
+
+SolveReport solve(const Body& body, State& st, const Load& load, const SolveOptions& o) {
+  return Equilibrium(body, load.fixed).solve(st, load, o);
+}
 
 double von_mises(const std::array<double, 6>& s) {
   const double a = s[0] - s[1], b = s[1] - s[2], c = s[2] - s[0];

@@ -16,13 +16,16 @@
 //    plus its inelastic offset: ℓ₀(1 + α(T̄ − T_s)) of Leclerc & Chams' next step, stress-free at T_s.
 //  - Perfect plasticity per spring (as LAMMPS' bpm/spring/plastic): past a yield elongation c_y σ_y(T̄)/E · ℓ the
 //    rest length follows the spring.
-//  - Equilibrium by Newton iterations on the tangent stiffness, each a conjugate-gradient solve (Eigen) with an
-//    incomplete Cholesky preconditioner; prescribed displacements eliminated.
+//  - Equilibrium: the convex incremental energy minimised by nonlinear conjugate gradients (Polak–Ribière+) with
+//    exact line searches, preconditioned by the Cholesky factor of the elastic stiffness (CHOLMOD, else
+//    incomplete Cholesky); prescribed displacements eliminated.
 #pragma once
 #include <Eigen/Geometry>  // cross products
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <memory>
+#include <string>
 #include <vector>
 
 #include "particles/neighbours.hpp"
@@ -100,24 +103,50 @@ struct Load {
 };
 
 struct SolveOptions {
-  double tolerance = 1e-8;      // Newton: residual force norm over internal force norm
-  int max_newton = 60;
-  double forcing = 1e-2;        // relative residual of each linear solve (inexact Newton)
-  int max_cg = 300;             // per linear solve (truncated CG still descends; the line search does the rest)
+  double tolerance = 1e-8;      // residual force norm over internal force norm
+  int max_iterations = 2000;    // nonlinear CG steps (one preconditioner solve and one line search each)
   std::function<double(double)> yield_stress;  // Pa at T (K); empty: elastic
   bool elastic_predictor = true;               // plastic: start from the elastic solution of the same load
 };
 
 struct SolveReport {
-  int newton_iterations = 0;
-  long cg_iterations = 0;
+  int iterations = 0;             // nonlinear CG steps, the elastic predictor's included
+  long residual_evaluations = 0;  // internal-force evaluations
+  long line_search_evaluations = 0;  // energy derivatives along a search direction
+  std::string preconditioner;     // "cholmod" (complete Cholesky), "incomplete-cholesky" or "jacobi"
   double residual = 0.0;  // final relative residual
   bool converged = false;
   std::size_t yielding = 0;  // springs at their yield elongation
 };
 
-// One equilibrium under `load`, from the state's displacements; commits the plastic elongations. Throws
-// lpbf::Error when the system is singular (a free body without supports) or the iteration diverges.
+// The equilibria of one body on one set of supports: the elastic stiffness factorised once (the preconditioner),
+// then any number of loads (increments, tensile steps) whose `fixed` is the one given here.
+class Equilibrium {
+ public:
+  Equilibrium(const Body& body, const std::vector<std::array<std::uint8_t, 3>>& fixed);
+  ~Equilibrium();
+  Equilibrium(const Equilibrium&) = delete;
+  Equilibrium& operator=(const Equilibrium&) = delete;
+  // One equilibrium under `load`, from the state's displacements; commits the plastic elongations. Throws
+  // lpbf::Error when the system is singular (a free body without supports), the iteration diverges, or the load's
+  // supports are not these.
+  SolveReport solve(State& state, const Load& load, const SolveOptions& options) const;
+
+ private:
+  struct Factor;
+  const Body& body_;
+  std::vector<std::array<std::uint8_t, 3>> fixed_;
+  std::unique_ptr<Factor> factor_;  // null when every degree of freedom is prescribed
+};
+
+// A load applied in increments k = 1..steps: set_load(k, load) sets increment k's thermal strain, temperatures
+// and prescribed values (not the supports); each is solved from the last converged state plus the previous
+// increment's displacement change (a linear predictor); after(k, report) runs after each.
+void solve_increments(const Equilibrium& equilibrium, State& state, Load& load, const SolveOptions& options, int steps,
+                      const std::function<void(int, Load&)>& set_load,
+                      const std::function<void(int, const SolveReport&)>& after);
+
+// One equilibrium on its own (Equilibrium(body, load.fixed).solve(state, load, options)).
 SolveReport solve(const Body& body, State& state, const Load& load, const SolveOptions& options);
 
 // Forces on each particle (−∂W/∂u; a fixed particle's is minus its support reaction) with the springs' return
@@ -127,9 +156,12 @@ double internal_forces(const Body& body, const State& state, const Load& load, c
                        std::vector<Vec3>& forces, std::vector<double>* plastic_trial = nullptr,
                        std::vector<std::uint8_t>* yielded = nullptr, std::size_t* yielding = nullptr);
 
-// The incremental energy the Newton line search minimises: ½ k e² per spring (k e_y |e_t| − ½ k e_y² past yield,
+// The incremental energy the solver minimises: ½ k e² per spring (k e_y |e_t| − ½ k e_y² past yield,
 // from the committed plastic state) plus the volumetric term. Its gradient is −internal_forces.
 double incremental_energy(const Body& body, const State& state, const Load& load, const SolveOptions& options);
+
+// Each spring's yield elongation under the load's temperatures, c_y σ_y(T̄)/E · ℓ (infinite when elastic).
+std::vector<double> yield_elongations(const Body& body, const Load& load, const SolveOptions& options);
 
 // Elastic elongation of spring s in the state under the thermal strains (before any return mapping).
 double spring_elongation(const Body& body, const State& state, const std::vector<double>& thermal_strain,

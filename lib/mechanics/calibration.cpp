@@ -59,37 +59,33 @@ TensileResult tensile_test(const Sample& s, int axis, double strain, double grip
       anchor2 = i;
   load.fixed[anchor][l1] = load.fixed[anchor][l2] = 1;
   load.fixed[anchor2][l2] = 1;
+  for (std::size_t i = 0; i < n; ++i)
+    if (high[i]) load.fixed[i][axis] = 1;
   State st;
   st.reset(s.body);
   TensileResult r;
   std::vector<Vec3> F;
-  std::vector<Vec3> last_step;  // the previous increment's displacement change: the next one's predictor
-  for (int k = 1; k <= steps; ++k) {
-    const double e = strain * k / steps;
-    const std::vector<Vec3> before = st.u;
-    if (!last_step.empty())
-      for (std::size_t i = 0; i < n; ++i) st.u[i] += last_step[i];
-    for (std::size_t i = 0; i < n; ++i)
-      if (high[i]) {
-        load.fixed[i][axis] = 1;
-        load.prescribed[i][axis] = e * L;
-      }
-    r.report = solve(s.body, st, load, o);
-    if (!r.report.converged) throw Error("tensile test: equilibrium not reached");
-    last_step.resize(n);
-    for (std::size_t i = 0; i < n; ++i) last_step[i] = st.u[i] - before[i];
-    internal_forces(s.body, st, load, o, F);
-    double force = 0.0;
-    for (std::size_t i = 0; i < n; ++i)
-      if (high[i]) force -= F[i][axis];
-    const double area = (s.hi[l1] - s.lo[l1]) * (s.hi[l2] - s.lo[l2]);
-    r.stress = force / area;
-    r.strain = slope(s.position, st.u, gauge, axis, axis);
-    const double lat = 0.5 * (slope(s.position, st.u, gauge, l1, l1) + slope(s.position, st.u, gauge, l2, l2));
-    r.youngs_modulus = r.stress / r.strain;
-    r.poisson_ratio = -lat / r.strain;
-    if (history) history->push_back({r.strain, r.stress});
-  }
+  const double area = (s.hi[l1] - s.lo[l1]) * (s.hi[l2] - s.lo[l2]);
+  solve_increments(
+      Equilibrium(s.body, load.fixed), st, load, o, steps,
+      [&](int k, Load& l) {
+        for (std::size_t i = 0; i < n; ++i)
+          if (high[i]) l.prescribed[i][axis] = strain * k / steps * L;
+      },
+      [&](int, const SolveReport& rep) {
+        r.report = rep;
+        if (!rep.converged) throw Error("tensile test: equilibrium not reached");
+        internal_forces(s.body, st, load, o, F);
+        double force = 0.0;
+        for (std::size_t i = 0; i < n; ++i)
+          if (high[i]) force -= F[i][axis];
+        r.stress = force / area;
+        r.strain = slope(s.position, st.u, gauge, axis, axis);
+        const double lat = 0.5 * (slope(s.position, st.u, gauge, l1, l1) + slope(s.position, st.u, gauge, l2, l2));
+        r.youngs_modulus = r.stress / r.strain;
+        r.poisson_ratio = -lat / r.strain;
+        if (history) history->push_back({r.strain, r.stress});
+      });
   return r;
 }
 
@@ -162,7 +158,6 @@ Calibration calibrate(Sample& s, const CalibrationTargets& t, double grip,
     SolveOptions plastic;
     plastic.yield_stress = yield_stress;
     plastic.tolerance = 1e-6;
-    plastic.max_newton = 300;
     mp.yield_factor = 1.0;
     set_parameters(s.body, mp);
     const double ey = yield_stress(T) / t.youngs_modulus;

@@ -581,38 +581,35 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   const bool plastic = o.plasticity && !m.yield_table.empty();
   mechanics::SolveOptions so;
   so.tolerance = o.tolerance;
-  so.max_newton = 400;
   if (plastic) so.yield_stress = [&m](double T) { return m.yield_stress(T); };
   double dT = 0.0;
   for (std::size_t b = 0; b < nb; ++b) dT = std::max(dT, std::abs(T_now[b] - T_birth[b]));
   res.increments = plastic ? std::max(1, static_cast<int>(std::ceil(dT / o.max_increment))) : 1;
   load.thermal_strain.resize(nb);
   load.temperature.resize(nb);
-  auto run = [&](const mechanics::Body& bd, mechanics::State& s, const mechanics::Load& l) {
-    const auto rep = mechanics::solve(bd, s, l, so);
-    res.newton_iterations += rep.newton_iterations;
-    res.cg_iterations += rep.cg_iterations;
+  auto record = [&](const mechanics::SolveReport& rep) {
+    res.iterations += rep.iterations;
+    res.residual_evaluations += rep.residual_evaluations;
+    res.line_search_evaluations += rep.line_search_evaluations;
+    res.preconditioner = rep.preconditioner;
     res.residual = rep.residual;
     res.yielding_springs = rep.yielding;
     if (!rep.converged)
       throw Error("the stress equilibrium did not converge (relative residual " + std::to_string(rep.residual) + ")");
   };
-  std::vector<Vec3> last_step;  // the previous increment's displacement change: the next one's predictor
-  for (int k = 1; k <= res.increments; ++k) {
-    const double lam = static_cast<double>(k) / res.increments;
-    const std::vector<Vec3> before = st.u;
-    if (!last_step.empty())
-      for (std::size_t b = 0; b < nb; ++b)
-        if (!load.fixed[b][0] && !load.fixed[b][1] && !load.fixed[b][2]) st.u[b] += last_step[b];
-    for (std::size_t b = 0; b < nb; ++b) {
-      load.thermal_strain[b] = eps_birth[b] + lam * (eps_now[b] - eps_birth[b]);
-      load.temperature[b] = T_birth[b] + lam * (T_now[b] - T_birth[b]);
-    }
-    run(body, st, load);
-    last_step.resize(nb);
-    for (std::size_t b = 0; b < nb; ++b) last_step[b] = st.u[b] - before[b];
-    if (o.progress) o.progress(0.05 + 0.85 * lam);
-  }
+  mechanics::solve_increments(
+      mechanics::Equilibrium(body, load.fixed), st, load, so, res.increments,
+      [&](int k, mechanics::Load& l) {
+        const double lam = static_cast<double>(k) / res.increments;
+        for (std::size_t b = 0; b < nb; ++b) {
+          l.thermal_strain[b] = eps_birth[b] + lam * (eps_now[b] - eps_birth[b]);
+          l.temperature[b] = T_birth[b] + lam * (T_now[b] - T_birth[b]);
+        }
+      },
+      [&](int k, const mechanics::SolveReport& rep) {
+        record(rep);
+        if (o.progress) o.progress(0.05 + 0.85 * k / res.increments);
+      });
 
   // Release: the part without the substrate, free, from the clamped state.
   std::vector<std::uint32_t> out_body(nb);  // body index of each output body particle
@@ -674,7 +671,7 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
     pl.temperature.resize(keep.size());
     for (std::size_t k = 0; k < keep.size(); ++k) pl.temperature[k] = T_now[keep[k]];
     const auto before = part_state.u;
-    run(part_body, part_state, pl);
+    record(mechanics::solve(part_body, part_state, pl, so));
     std::vector<Vec3> du(keep.size());
     for (std::size_t k = 0; k < keep.size(); ++k) du[k] = part_state.u[k] - before[k];
     const auto dist = mechanics::distortion(xp, du);

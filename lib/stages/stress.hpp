@@ -61,8 +61,9 @@ struct StressResult {
   std::size_t dropped_particles = 0;  // bonded but loose (held by < 3 springs) or in a piece joined to no support
   mechanics::Calibration calibration;
   bool calibrated_here = false;
-  int increments = 0, newton_iterations = 0;
-  long cg_iterations = 0;
+  int increments = 0, iterations = 0;  // load increments; nonlinear CG steps over all of them
+  long residual_evaluations = 0, line_search_evaluations = 0;
+  std::string preconditioner;
   double residual = 0.0;  // final relative residual
   bool converged = true;
   double substrate_spring_factor = 1.0;  // the plate lattice's springs scaled by this to its E along z

@@ -204,7 +204,6 @@ TEST(StressValidation, TensilePlateauIsTheYieldStress) {
   mechanics::SolveOptions o;
   o.yield_stress = [](double T) { return steel().yield_stress(T); };
   o.tolerance = 1e-6;
-  o.max_newton = 300;
   const double sy = steel().yield_stress(293.0);
   std::vector<std::array<double, 2>> hist;
   mechanics::CalibrationTargets t;
