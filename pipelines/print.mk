@@ -10,6 +10,9 @@
 #   PRINT_SCRAPER the scraping program (any program with lpbf-scrape's command line that honours the file
 #                 schema, e.g. pipelines/examples/scrape.py)                 (default build/bin/lpbf-scrape)
 #   PRINT_STRESS  run the stress stage after each layer's cooling: yes | no   (default yes)
+#   PRINT_PROGRESS one progress line (stage, layer k of n, elapsed, estimated time left): yes | no
+#                 (default yes; no under make -s)
+#   PRINT_VERBOSE echo each stage's command line: yes | no                    (default no)
 # Every intermediate is kept: L<k>.deposited, L<k>.scraped, L<k>.scanned, L<k>.cooled, L<k>.stressed (.vtkhdf +
 # .json; the stress profile as L<k>.stress.csv), and part.stressed: the part cooled to 293 K and cut from the plate.
 .PHONY: print-run
@@ -21,8 +24,19 @@ PRINT_METHOD ?= geometric
 PRINT_SEED   ?= 1
 PRINT_SCRAPER ?= $(BIN)/lpbf-scrape
 PRINT_STRESS ?= yes
+PRINT_PROGRESS ?= $(if $(findstring s,$(firstword -$(MAKEFLAGS))),no,yes)
+PRINT_VERBOSE ?= no
 PRINT_CONFIG := $(PRINT_CASE)/print.toml
 PRINT_K      := $(shell seq 1 $(PRINT_LAYERS))
+
+# The progress line (pipelines/progress.sh): the tools run --quiet, so it is the only thing that updates.
+Q := $(if $(filter yes,$(PRINT_VERBOSE)),,@)
+PRINT_T0 := $(shell date +%s)
+PRINT_DONE0 := $(shell sh pipelines/progress.sh --count $(PRINT_RUN))
+PRINT_TOTAL := $(shell expr 2 + $(PRINT_LAYERS) \* $(if $(filter yes,$(PRINT_STRESS)),5,4) + \
+	$(if $(filter yes,$(PRINT_STRESS)),1,0))
+print_progress = $(if $(filter yes,$(PRINT_PROGRESS)),@sh pipelines/progress.sh $(PRINT_RUN) $(PRINT_T0) \
+	$(PRINT_DONE0) $(PRINT_TOTAL) $(1),@:)
 
 print-run: $(PRINT_RUN)/report.json
 
@@ -31,7 +45,8 @@ $(PRINT_RUN)/.dir:
 
 $(PRINT_RUN)/part.gcode $(PRINT_RUN)/part.cli $(PRINT_RUN)/slice.json &: $(PRINT_PART) $(PRINT_CONFIG) \
 		$(BIN)/lpbf-slice | $(PRINT_RUN)/.dir
-	$(BIN)/lpbf-slice $(PRINT_PART) --config $(PRINT_CONFIG) -o $(PRINT_RUN)/part.gcode --cli $(PRINT_RUN)/part.cli \
+	$(call print_progress,slicing)
+	$(Q)$(BIN)/lpbf-slice $(PRINT_PART) --config $(PRINT_CONFIG) -o $(PRINT_RUN)/part.gcode --cli $(PRINT_RUN)/part.cli \
 		--scan $(PRINT_RUN)/part.scan.vtkhdf --report $(PRINT_RUN)/slice.json --quiet
 
 # The floor of layer k: nothing for layer 1 (a fresh substrate), the cooled bed of layer k-1 after.
@@ -40,30 +55,35 @@ print_floor = $(if $(filter 1,$(1)),,$(PRINT_RUN)/L$(shell expr $(1) - 1).cooled
 define PRINT_LAYER
 $(PRINT_RUN)/L$(1).deposited.vtkhdf $(PRINT_RUN)/L$(1).deposited.json &: $(call print_floor,$(1)) $(PRINT_CONFIG) \
 		$(BIN)/lpbf-deposit | $(PRINT_RUN)/.dir
-	$(BIN)/lpbf-deposit $(call print_floor,$(1)) --config $(PRINT_CONFIG) --method $(PRINT_METHOD) \
+	$(call print_progress,layer $(1)/$(PRINT_LAYERS) deposit)
+	$(Q)$(BIN)/lpbf-deposit $(call print_floor,$(1)) --config $(PRINT_CONFIG) --method $(PRINT_METHOD) \
 		--seed $(shell expr $(PRINT_SEED) + $(1) - 1) -o $(PRINT_RUN)/L$(1).deposited.vtkhdf \
 		--report $(PRINT_RUN)/L$(1).deposited.json --quiet
 
 $(PRINT_RUN)/L$(1).scraped.vtkhdf $(PRINT_RUN)/L$(1).scraped.json &: $(PRINT_RUN)/L$(1).deposited.vtkhdf \
 		$(PRINT_CONFIG) $(PRINT_SCRAPER)
-	$(PRINT_SCRAPER) $$< --config $(PRINT_CONFIG) -o $(PRINT_RUN)/L$(1).scraped.vtkhdf \
+	$(call print_progress,layer $(1)/$(PRINT_LAYERS) scrape)
+	$(Q)$(PRINT_SCRAPER) $$< --config $(PRINT_CONFIG) -o $(PRINT_RUN)/L$(1).scraped.vtkhdf \
 		--report $(PRINT_RUN)/L$(1).scraped.json --quiet
 
 $(PRINT_RUN)/L$(1).scanned.vtkhdf $(PRINT_RUN)/L$(1).scanned.json $(PRINT_RUN)/L$(1).surface.png &: \
 		$(PRINT_RUN)/L$(1).scraped.vtkhdf $(PRINT_RUN)/part.gcode $(PRINT_CONFIG) $(BIN)/lpbf-scan
-	$(BIN)/lpbf-scan $$< --gcode $(PRINT_RUN)/part.gcode --layer $(1) --config $(PRINT_CONFIG) \
+	$(call print_progress,layer $(1)/$(PRINT_LAYERS) scan)
+	$(Q)$(BIN)/lpbf-scan $$< --gcode $(PRINT_RUN)/part.gcode --layer $(1) --config $(PRINT_CONFIG) \
 		-o $(PRINT_RUN)/L$(1).scanned.vtkhdf --report $(PRINT_RUN)/L$(1).scanned.json \
 		--png $(PRINT_RUN)/L$(1).surface.png --quiet
 
 $(PRINT_RUN)/L$(1).cooled.vtkhdf $(PRINT_RUN)/L$(1).cooled.json &: $(PRINT_RUN)/L$(1).scanned.vtkhdf \
 		$(PRINT_CONFIG) $(BIN)/lpbf-cool
-	$(BIN)/lpbf-cool $$< --config $(PRINT_CONFIG) -o $(PRINT_RUN)/L$(1).cooled.vtkhdf \
+	$(call print_progress,layer $(1)/$(PRINT_LAYERS) cool)
+	$(Q)$(BIN)/lpbf-cool $$< --config $(PRINT_CONFIG) -o $(PRINT_RUN)/L$(1).cooled.vtkhdf \
 		--report $(PRINT_RUN)/L$(1).cooled.json --quiet
 
 # The stress after layer k's cooling, carrying layer k-1's state forward.
 $(PRINT_RUN)/L$(1).stressed.vtkhdf $(PRINT_RUN)/L$(1).stressed.json $(PRINT_RUN)/L$(1).stress.csv &: \
 		$(PRINT_RUN)/L$(1).cooled.vtkhdf $(call print_stress_floor,$(1)) $(BIN)/lpbf-stress
-	$(BIN)/lpbf-stress $$< $(if $(call print_stress_floor,$(1)),--previous $(call print_stress_floor,$(1))) \
+	$(call print_progress,layer $(1)/$(PRINT_LAYERS) stress)
+	$(Q)$(BIN)/lpbf-stress $$< $(if $(call print_stress_floor,$(1)),--previous $(call print_stress_floor,$(1))) \
 		-o $(PRINT_RUN)/L$(1).stressed.vtkhdf --report $(PRINT_RUN)/L$(1).stressed.json \
 		--profile $(PRINT_RUN)/L$(1).stress.csv --quiet
 endef
@@ -74,13 +94,15 @@ PRINT_LAST := $(PRINT_RUN)/L$(PRINT_LAYERS).cooled.vtkhdf
 
 $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/part.stl &: $(PRINT_LAST) $(PRINT_PART) \
 		$(PRINT_CONFIG) $(BIN)/lpbf-extract
-	$(BIN)/lpbf-extract $(PRINT_LAST) --stl $(PRINT_PART) --config $(PRINT_CONFIG) -o $(PRINT_RUN)/part.vtkhdf \
+	$(call print_progress,part extraction)
+	$(Q)$(BIN)/lpbf-extract $(PRINT_LAST) --stl $(PRINT_PART) --config $(PRINT_CONFIG) -o $(PRINT_RUN)/part.vtkhdf \
 		--surface $(PRINT_RUN)/part.stl --report $(PRINT_RUN)/part.json --quiet
 
 # The finished part: the last layer's stress state cooled to room temperature, then cut from the plate.
 $(PRINT_RUN)/part.stressed.vtkhdf $(PRINT_RUN)/part.stressed.json $(PRINT_RUN)/part.stress.csv &: \
 		$(PRINT_LAST) $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf $(BIN)/lpbf-stress
-	$(BIN)/lpbf-stress $(PRINT_LAST) --previous $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf --temperature 293K \
+	$(call print_progress,part at 293 K released from the plate)
+	$(Q)$(BIN)/lpbf-stress $(PRINT_LAST) --previous $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf --temperature 293K \
 		--release -o $(PRINT_RUN)/part.stressed.vtkhdf --report $(PRINT_RUN)/part.stressed.json \
 		--profile $(PRINT_RUN)/part.stress.csv --quiet
 
@@ -91,4 +113,5 @@ PRINT_STRESS_FILES := $(if $(filter yes,$(PRINT_STRESS)),$(PRINT_RUN)/part.stres
 $(PRINT_RUN)/report.json: $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/slice.json $(PRINT_STRESS_FILES) \
 		$(foreach k,$(PRINT_K),$(PRINT_RUN)/L$(k).cooled.vtkhdf $(PRINT_RUN)/L$(k).scanned.json) \
 		pipelines/print_report.py pipelines/plots.gp
-	/usr/bin/python3 pipelines/print_report.py $(PRINT_RUN) $(PRINT_LAYERS)
+	$(if $(filter yes,$(PRINT_PROGRESS)),@sh pipelines/progress.sh --done $(PRINT_RUN) $(PRINT_T0))
+	$(Q)/usr/bin/python3 pipelines/print_report.py $(PRINT_RUN) $(PRINT_LAYERS)

@@ -42,11 +42,18 @@ def main():
     rows_probe, rows_max, rows_fused = [], [], []
     peaks_centre_l1, layer_rows = [], []
     wall = 0.0
+    peak = {}  # stage report -> its peak resident memory (bytes)
+
+    def account(name):
+        r = load(os.path.join(run, name))
+        peak[name] = r.get("peak_rss_bytes", 0)
+        return r.get("wall_time_s", 0.0)
+
     for name in ("slice.json", "part.json"):
-        wall += load(os.path.join(run, name)).get("wall_time_s", 0.0)
+        wall += account(name)
     for k in range(1, layers + 1):
         for stage in ("deposited", "scraped", "scanned", "cooled"):
-            wall += load(os.path.join(run, "L%d.%s.json" % (k, stage))).get("wall_time_s", 0.0)
+            wall += account("L%d.%s.json" % (k, stage))
         scan_report = load(os.path.join(run, "L%d.scanned.json" % k))
         cool_report = load(os.path.join(run, "L%d.cooled.json" % k))
         peak_l1 = -math.inf
@@ -136,14 +143,14 @@ def main():
                                                                "model_poisson_ratio")}
         report["stress_per_layer"] = []
         for k in range(1, layers + 1):
+            wall += account("L%d.stressed.json" % k)
             r = load(os.path.join(run, "L%d.stressed.json" % k))
-            wall += r.get("wall_time_s", 0.0)
             report["stress_per_layer"].append({"layer": k, "max_von_mises_Pa": r["max_von_mises_Pa"],
                                                "mean_von_mises_Pa": r["mean_von_mises_Pa"],
                                                "part_particles": r["part_particles"],
                                                "floating_pieces": r["floating_pieces"],
                                                "solver": r["solver"], "wall_time_s": r["wall_time_s"]})
-        wall += part_stress.get("wall_time_s", 0.0)
+        wall += account("part.stressed.json")
         report["wall_time_s"] = wall
         subprocess.run(["gnuplot", "-e",
                         "set terminal pngcairo size 800,520; set output '%s/part_stress.png';"
@@ -154,14 +161,18 @@ def main():
                         "title word('sxx syy szz', c-2), '' skip 2 using ($9/1e6):($1*1e3) with lines lw 2 "
                         "title 'von Mises'" % (run, run)], check=True)
         report["figures"].append("part_stress.png")
+    largest = max(peak, key=peak.get)
+    report["peak_rss_bytes"] = {"largest": peak[largest], "largest_stage": largest.removesuffix(".json"),
+                                "per_stage": {name.removesuffix(".json"): v for name, v in peak.items()}}
     tmp = os.path.join(run, ".report.json.tmp")
     with open(tmp, "w") as f:
         json.dump(report, f, indent=2)
         f.write("\n")
     os.replace(tmp, os.path.join(run, "report.json"))
-    print("print: consolidated fraction %.3f (theoretical %.3f), central point of layer 1 peaks %s K, wall time %.0f s"
+    print("print: consolidated fraction %.3f (theoretical %.3f), central point of layer 1 peaks %s K, wall time %.0f s, "
+          "peak memory %.2f GB (%s)"
           % (report["consolidated_fraction"], theory, ", ".join("%.0f" % p for p in peaks_centre_l1),
-             report["wall_time_s"]))
+             report["wall_time_s"], peak[largest] / 1e9, largest.removesuffix(".json")))
     if "max_von_mises_Pa" in report:
         d = report["distortion_after_release_m"]
         print("print: residual von Mises stress max %.0f MPa, mean %.0f MPa; distortion after release %s"

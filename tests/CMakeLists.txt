@@ -39,3 +39,6 @@ if(LPBF_PYTHON3)
   add_test(NAME pipelines.tracks COMMAND ${LPBF_PYTHON3} ${CMAKE_SOURCE_DIR}/pipelines/tracks_test.py)
   set_tests_properties(pipelines.tracks PROPERTIES LABELS pipelines)
 endif()
+# The print's progress line (pipelines/progress.sh).
+add_test(NAME pipelines.progress COMMAND sh ${CMAKE_SOURCE_DIR}/pipelines/progress_test.sh)
+set_tests_properties(pipelines.progress PROPERTIES LABELS pipelines)

@@ -1,5 +1,6 @@
 #include "cli/tool.hpp"
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -88,6 +89,13 @@ bool same_file(const fs::path& a, const fs::path& b) {
   return fs::weakly_canonical(a, ec) == fs::weakly_canonical(b, ec);
 }
 
+// The process's peak resident set size so far (getrusage: kilobytes on Linux).
+std::int64_t peak_resident_bytes() {
+  rusage u{};
+  if (getrusage(RUSAGE_SELF, &u) != 0) return -1;
+  return static_cast<std::int64_t>(u.ru_maxrss) * 1024;
+}
+
 }  // namespace
 
 Tool::Tool(std::string name, std::string description) : name_("lpbf-" + name), app_(std::move(description), name_) {
@@ -119,6 +127,7 @@ int Tool::run(int argc, char** argv, const std::function<void(Tool&)>& body) {
       report_["tool"] = name_;
       report_["tool_version"] = lpbf::version;
       if (!report_.contains("wall_time_s")) report_["wall_time_s"] = now_seconds() - start;
+      report_["peak_rss_bytes"] = peak_resident_bytes();
       write_text_file(report_path_, report_.dump(2) + "\n");
     }
     return 0;

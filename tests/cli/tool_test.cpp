@@ -86,6 +86,24 @@ TEST(CliTool, ReportIsWrittenAsJsonAfterSuccessOnly) {
   }
   std::filesystem::remove(report);
   {
+    // The peak resident memory: at least the 64 MB the body touched, and not absurdly more.
+    lpbf::cli::Tool tool("demo", "demo");
+    std::vector<std::string> args{"lpbf-demo", "--report", report};
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    EXPECT_EQ(tool.run(3, argv.data(),
+                       [](lpbf::cli::Tool& t) {
+                         std::vector<char> block(64u << 20, 1);  // resident once written
+                         t.report()["touched"] = static_cast<int>(block[block.size() / 2]);
+                       }),
+              0);
+    const auto j = nlohmann::json::parse(std::ifstream(report));
+    ASSERT_TRUE(j.contains("peak_rss_bytes"));
+    EXPECT_GE(j["peak_rss_bytes"].get<std::int64_t>(), std::int64_t{64} << 20);
+    EXPECT_LT(j["peak_rss_bytes"].get<std::int64_t>(), std::int64_t{8} << 30);
+  }
+  std::filesystem::remove(report);
+  {
     lpbf::cli::Tool tool("demo", "demo");
     std::vector<std::string> args{"lpbf-demo", "--report", report};
     std::vector<char*> argv;
