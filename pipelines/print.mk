@@ -31,12 +31,15 @@ PRINT_K      := $(shell seq 1 $(PRINT_LAYERS))
 
 # The progress line (pipelines/progress.sh): the tools run --quiet, so it is the only thing that updates.
 Q := $(if $(filter yes,$(PRINT_VERBOSE)),,@)
+# Stages in print order: 1 slicing; layer k's deposit, scrape, scan, cool (, stress) from 2 + (k-1) S, S stages a
+# layer; then the part's extraction (and its stress).
 PRINT_T0 := $(shell date +%s)
-PRINT_DONE0 := $(shell sh pipelines/progress.sh --count $(PRINT_RUN))
-PRINT_TOTAL := $(shell expr 2 + $(PRINT_LAYERS) \* $(if $(filter yes,$(PRINT_STRESS)),5,4) + \
-	$(if $(filter yes,$(PRINT_STRESS)),1,0))
-print_progress = $(if $(filter yes,$(PRINT_PROGRESS)),@sh pipelines/progress.sh $(PRINT_RUN) $(PRINT_T0) \
-	$(PRINT_DONE0) $(PRINT_TOTAL) $(1),@:)
+PRINT_S := $(if $(filter yes,$(PRINT_STRESS)),5,4)
+PRINT_TOTAL := $(shell expr 2 + $(PRINT_LAYERS) \* $(PRINT_S) + $(if $(filter yes,$(PRINT_STRESS)),1,0))
+print_stage = $(shell expr 2 + \( $(1) - 1 \) \* $(PRINT_S) + $(2))
+# $(call print_progress,STAGE,WHAT)
+print_progress = $(if $(filter yes,$(PRINT_PROGRESS)),@sh pipelines/progress.sh $(PRINT_RUN) $(PRINT_T0) $(1) \
+	$(PRINT_TOTAL) $(2),@:)
 
 print-run: $(PRINT_RUN)/report.json
 
@@ -45,7 +48,7 @@ $(PRINT_RUN)/.dir:
 
 $(PRINT_RUN)/part.gcode $(PRINT_RUN)/part.cli $(PRINT_RUN)/slice.json &: $(PRINT_PART) $(PRINT_CONFIG) \
 		$(BIN)/lpbf-slice | $(PRINT_RUN)/.dir
-	$(call print_progress,slicing)
+	$(call print_progress,1,slicing)
 	$(Q)$(BIN)/lpbf-slice $(PRINT_PART) --config $(PRINT_CONFIG) -o $(PRINT_RUN)/part.gcode --cli $(PRINT_RUN)/part.cli \
 		--scan $(PRINT_RUN)/part.scan.vtkhdf --report $(PRINT_RUN)/slice.json --quiet
 
@@ -55,34 +58,34 @@ print_floor = $(if $(filter 1,$(1)),,$(PRINT_RUN)/L$(shell expr $(1) - 1).cooled
 define PRINT_LAYER
 $(PRINT_RUN)/L$(1).deposited.vtkhdf $(PRINT_RUN)/L$(1).deposited.json &: $(call print_floor,$(1)) $(PRINT_CONFIG) \
 		$(BIN)/lpbf-deposit | $(PRINT_RUN)/.dir
-	$(call print_progress,layer $(1)/$(PRINT_LAYERS) deposit)
+	$(call print_progress,$(call print_stage,$(1),0),layer $(1)/$(PRINT_LAYERS) deposit)
 	$(Q)$(BIN)/lpbf-deposit $(call print_floor,$(1)) --config $(PRINT_CONFIG) --method $(PRINT_METHOD) \
 		--seed $(shell expr $(PRINT_SEED) + $(1) - 1) -o $(PRINT_RUN)/L$(1).deposited.vtkhdf \
 		--report $(PRINT_RUN)/L$(1).deposited.json --quiet
 
 $(PRINT_RUN)/L$(1).scraped.vtkhdf $(PRINT_RUN)/L$(1).scraped.json &: $(PRINT_RUN)/L$(1).deposited.vtkhdf \
 		$(PRINT_CONFIG) $(PRINT_SCRAPER)
-	$(call print_progress,layer $(1)/$(PRINT_LAYERS) scrape)
+	$(call print_progress,$(call print_stage,$(1),1),layer $(1)/$(PRINT_LAYERS) scrape)
 	$(Q)$(PRINT_SCRAPER) $$< --config $(PRINT_CONFIG) -o $(PRINT_RUN)/L$(1).scraped.vtkhdf \
 		--report $(PRINT_RUN)/L$(1).scraped.json --quiet
 
 $(PRINT_RUN)/L$(1).scanned.vtkhdf $(PRINT_RUN)/L$(1).scanned.json $(PRINT_RUN)/L$(1).surface.png &: \
 		$(PRINT_RUN)/L$(1).scraped.vtkhdf $(PRINT_RUN)/part.gcode $(PRINT_CONFIG) $(BIN)/lpbf-scan
-	$(call print_progress,layer $(1)/$(PRINT_LAYERS) scan)
+	$(call print_progress,$(call print_stage,$(1),2),layer $(1)/$(PRINT_LAYERS) scan)
 	$(Q)$(BIN)/lpbf-scan $$< --gcode $(PRINT_RUN)/part.gcode --layer $(1) --config $(PRINT_CONFIG) \
 		-o $(PRINT_RUN)/L$(1).scanned.vtkhdf --report $(PRINT_RUN)/L$(1).scanned.json \
 		--png $(PRINT_RUN)/L$(1).surface.png --quiet
 
 $(PRINT_RUN)/L$(1).cooled.vtkhdf $(PRINT_RUN)/L$(1).cooled.json &: $(PRINT_RUN)/L$(1).scanned.vtkhdf \
 		$(PRINT_CONFIG) $(BIN)/lpbf-cool
-	$(call print_progress,layer $(1)/$(PRINT_LAYERS) cool)
+	$(call print_progress,$(call print_stage,$(1),3),layer $(1)/$(PRINT_LAYERS) cool)
 	$(Q)$(BIN)/lpbf-cool $$< --config $(PRINT_CONFIG) -o $(PRINT_RUN)/L$(1).cooled.vtkhdf \
 		--report $(PRINT_RUN)/L$(1).cooled.json --quiet
 
 # The stress after layer k's cooling, carrying layer k-1's state forward.
 $(PRINT_RUN)/L$(1).stressed.vtkhdf $(PRINT_RUN)/L$(1).stressed.json $(PRINT_RUN)/L$(1).stress.csv &: \
 		$(PRINT_RUN)/L$(1).cooled.vtkhdf $(call print_stress_floor,$(1)) $(BIN)/lpbf-stress
-	$(call print_progress,layer $(1)/$(PRINT_LAYERS) stress)
+	$(call print_progress,$(call print_stage,$(1),4),layer $(1)/$(PRINT_LAYERS) stress)
 	$(Q)$(BIN)/lpbf-stress $$< $(if $(call print_stress_floor,$(1)),--previous $(call print_stress_floor,$(1))) \
 		-o $(PRINT_RUN)/L$(1).stressed.vtkhdf --report $(PRINT_RUN)/L$(1).stressed.json \
 		--profile $(PRINT_RUN)/L$(1).stress.csv --quiet
@@ -94,23 +97,25 @@ PRINT_LAST := $(PRINT_RUN)/L$(PRINT_LAYERS).cooled.vtkhdf
 
 $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/part.stl &: $(PRINT_LAST) $(PRINT_PART) \
 		$(PRINT_CONFIG) $(BIN)/lpbf-extract
-	$(call print_progress,part extraction)
+	$(call print_progress,$(call print_stage,$(PRINT_LAYERS),$(PRINT_S)),part extraction)
 	$(Q)$(BIN)/lpbf-extract $(PRINT_LAST) --stl $(PRINT_PART) --config $(PRINT_CONFIG) -o $(PRINT_RUN)/part.vtkhdf \
 		--surface $(PRINT_RUN)/part.stl --report $(PRINT_RUN)/part.json --quiet
 
 # The finished part: the last layer's stress state cooled to room temperature, then cut from the plate.
 $(PRINT_RUN)/part.stressed.vtkhdf $(PRINT_RUN)/part.stressed.json $(PRINT_RUN)/part.stress.csv &: \
 		$(PRINT_LAST) $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf $(BIN)/lpbf-stress
-	$(call print_progress,part at 293 K released from the plate)
+	$(call print_progress,$(PRINT_TOTAL),part at 293 K released from the plate)
 	$(Q)$(BIN)/lpbf-stress $(PRINT_LAST) --previous $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf --temperature 293K \
 		--release -o $(PRINT_RUN)/part.stressed.vtkhdf --report $(PRINT_RUN)/part.stressed.json \
 		--profile $(PRINT_RUN)/part.stress.csv --quiet
 
-PRINT_STRESS_FILES := $(if $(filter yes,$(PRINT_STRESS)),$(PRINT_RUN)/part.stressed.json \
-	$(foreach k,$(PRINT_K),$(PRINT_RUN)/L$(k).stressed.json))
+PRINT_STRESS_LAYERS := $(if $(filter yes,$(PRINT_STRESS)),$(foreach k,$(PRINT_K),$(PRINT_RUN)/L$(k).stressed.json))
+PRINT_STRESS_PART := $(if $(filter yes,$(PRINT_STRESS)),$(PRINT_RUN)/part.stressed.json)
 
-# The print's report and figures (CSV beside each PNG), from the stage files and their reports.
-$(PRINT_RUN)/report.json: $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/slice.json $(PRINT_STRESS_FILES) \
+# The print's report and figures (CSV beside each PNG), from the stage files and their reports. The stress files
+# come first so that make runs each layer's stress right after its cooling (the progress line's order).
+$(PRINT_RUN)/report.json: $(PRINT_STRESS_LAYERS) $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_STRESS_PART) \
+		$(PRINT_RUN)/slice.json \
 		$(foreach k,$(PRINT_K),$(PRINT_RUN)/L$(k).cooled.vtkhdf $(PRINT_RUN)/L$(k).scanned.json) \
 		pipelines/print_report.py pipelines/plots.gp
 	$(if $(filter yes,$(PRINT_PROGRESS)),@sh pipelines/progress.sh --done $(PRINT_RUN) $(PRINT_T0))
