@@ -100,6 +100,11 @@ int main(int argc, char** argv) {
     r["warnings"] = res.warnings;
     for (const auto& w : res.warnings) t.warn(w);
     r["integration_wall_time_s"] = res.integration_wall_time;
+    const auto& w = res.implicit;
+    r["implicit"] = {{"steps", w.steps},
+                     {"passes", w.passes},
+                     {"cg_iterations", w.cg_iterations},
+                     {"cg_iterations_per_step", w.steps > 0 ? double(w.cg_iterations) / double(w.steps) : 0.0}};
     std::ostringstream msg;
     msg.precision(4);
     msg << res.bed.particles.size() << " particles cooled for " << res.simulated_time << " s in " << res.steps

@@ -763,6 +763,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   tracks.close(res.tracks);
   res.simulated_time = t_stop > 0.0 ? t_stop : t;
   res.integration_wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  res.implicit = solver.implicit_work();
   if (o.progress) o.progress(t_end, t_end);
 
   // --- the result

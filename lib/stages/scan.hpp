@@ -164,6 +164,7 @@ struct ScanResult {
   std::size_t steps = 0, links = 0, bonds_formed = 0, melted = 0;
   double mean_active_particles = 0.0;
   double integration_wall_time = 0.0;  // s, the time loop only
+  thermal::Solver::ImplicitWork implicit;  // the implicit steps' passes and CG iterations (cooling)
   std::vector<std::size_t> probe_particles;
   double simulated_time = 0.0;     // s, integrated in all
   bool reached_stop_temperature = false;  // laser_off with stop_temperature: reached before max_time

@@ -336,6 +336,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
   const bool enthalpy = opt_.latent == Latent::enthalpy;
   const int passes = enthalpy ? opt_.max_iterations : 1;
   Sparse A(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+  ++work_.steps;
   for (int pass = 0; pass < passes; ++pass) {
     for (std::size_t i = 0; i < n; ++i) {
       const double m = net_.heat_mass[i];
@@ -355,6 +356,8 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
     cg.setMaxIterations(std::max<Eigen::Index>(1000, 10 * static_cast<Eigen::Index>(n)));
     cg.compute(A);
     Tstar = cg.solveWithGuess(rhs, Tk);
+    ++work_.passes;
+    work_.cg_iterations += cg.iterations();
     if (cg.info() != Eigen::Success) throw Error("implicit thermal step: conjugate gradient did not converge");
     Eigen::VectorXd Hnext = Hk + (C.array() * (Tstar - Tk).array()).matrix();
     double change = 0.0;

@@ -124,6 +124,11 @@ class Solver {
   double stored_energy(const std::vector<std::uint32_t>& particles) const;
   double stored_latent_energy(const std::vector<std::uint32_t>& particles) const;
   const Properties& properties() const { return props_; }
+  // The implicit steps' work: steps, enthalpy passes (one linear solve each) and CG iterations over all of them.
+  struct ImplicitWork {
+    long steps = 0, passes = 0, cg_iterations = 0;
+  };
+  const ImplicitWork& implicit_work() const { return work_; }
 
  private:
   void step_explicit(double dt, const std::vector<double>& Q, const Subset* active);
@@ -147,6 +152,7 @@ class Solver {
   std::vector<double> csr_g_;                              // g/2 per CSR entry
   double h0_sum_ = 0.0, latent0_ = 0.0;
   double time_ = 0.0, source_ = 0.0, loss_ = 0.0, radiation_ = 0.0, evaporation_ = 0.0;
+  ImplicitWork work_;
   // Surface loss of one exposed particle over dt, linearised backward in time (stable for the stiff
   // evaporation term: q / (1 + dt A q'/C)); books radiation_ and evaporation_; returns W.
   double surface_power(std::size_t s, double dt, double heat_capacity);

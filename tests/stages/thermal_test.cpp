@@ -94,6 +94,18 @@ TEST(Thermal, simple_cubic_slab_conducts_k_equals_G_over_d) {
     EXPECT_LT(relative(k_eff, k), 5e-3) << static_cast<int>(s);
     // Overall: 100 K over 12 cells plus two half cells = 13 d of bulk: T_i linear.
     EXPECT_LT(relative(T3 - T8, 100.0 * 5 / 12), 5e-3);
+    if (s == Scheme::implicit_euler) {
+      // The work the implicit steps report: 5 steps, one linear solve each (constant properties: one pass),
+      // and CG iterations within n (CG is exact in n steps in exact arithmetic; the warm start helps).
+      const auto& w = solver.implicit_work();
+      EXPECT_EQ(w.steps, 5);
+      EXPECT_GE(w.passes, 5);
+      EXPECT_LE(w.passes, 5 * o.max_iterations);
+      EXPECT_GT(w.cg_iterations, 0);
+      EXPECT_LT(w.cg_iterations, 5L * static_cast<long>(n.size()) * w.passes / 5);
+    } else {
+      EXPECT_EQ(solver.implicit_work().steps, 0);
+    }
   }
 }
 
