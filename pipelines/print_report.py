@@ -41,21 +41,22 @@ def main():
     t0 = 0.0
     rows_probe, rows_max, rows_fused = [], [], []
     peaks_centre_l1, layer_rows = [], []
-    wall = 0.0
-    peak = {}  # stage report -> its peak resident memory (bytes)
+    stages = {}  # every stage report read, by file name: their wall times and peak memories add up below
 
-    def account(name):
-        r = load(os.path.join(run, name))
-        peak[name] = r.get("peak_rss_bytes", 0)
-        return r.get("wall_time_s", 0.0)
+    def stage_report(name):
+        stages[name] = load(os.path.join(run, name))
+        return stages[name]
 
-    for name in ("slice.json", "part.json"):
-        wall += account(name)
+    def wall_time():
+        return sum(r.get("wall_time_s", 0.0) for r in stages.values())
+
+    stage_report("slice.json")
+    part = stage_report("part.json")
     for k in range(1, layers + 1):
-        for stage in ("deposited", "scraped", "scanned", "cooled"):
-            wall += account("L%d.%s.json" % (k, stage))
-        scan_report = load(os.path.join(run, "L%d.scanned.json" % k))
-        cool_report = load(os.path.join(run, "L%d.cooled.json" % k))
+        for stage in ("deposited", "scraped"):
+            stage_report("L%d.%s.json" % (k, stage))
+        scan_report = stage_report("L%d.scanned.json" % k)
+        cool_report = stage_report("L%d.cooled.json" % k)
         peak_l1 = -math.inf
         for stage in ("scanned", "cooled"):
             with h5py.File(os.path.join(run, "L%d.%s.vtkhdf" % (k, stage)), "r") as f:
@@ -93,7 +94,6 @@ def main():
         t0 += cool_report["simulated_time_s"]
         peaks_centre_l1.append(peak_l1)
 
-    part = load(os.path.join(run, "part.json"))
     report = {
         "layers": layers,
         "consolidated_fraction": part["consolidated_fraction"],
@@ -108,7 +108,7 @@ def main():
         "bounding_box_deviation_m": part.get("bounding_box_deviation_m"),
         "per_layer": layer_rows,
         "simulated_time_s": t0,
-        "wall_time_s": wall,
+        "wall_time_s": wall_time(),
     }
 
     def write_csv(name, header, rows):
@@ -127,7 +127,7 @@ def main():
     report["figures"] = ["central_point_temperature.png", "consolidated_fraction.png", "max_temperature.png"]
     stressed = os.path.join(run, "part.stressed.json")
     if os.path.exists(stressed):  # the stress stage ran (PRINT_STRESS=yes)
-        part_stress = load(stressed)
+        part_stress = stage_report("part.stressed.json")
         report["max_von_mises_Pa"] = part_stress["max_von_mises_Pa"]
         report["mean_von_mises_Pa"] = part_stress["mean_von_mises_Pa"]
         report["distortion_after_release_m"] = part_stress.get("distortion_after_release_m")
@@ -143,15 +143,13 @@ def main():
                                                                "model_poisson_ratio")}
         report["stress_per_layer"] = []
         for k in range(1, layers + 1):
-            wall += account("L%d.stressed.json" % k)
-            r = load(os.path.join(run, "L%d.stressed.json" % k))
+            r = stage_report("L%d.stressed.json" % k)
             report["stress_per_layer"].append({"layer": k, "max_von_mises_Pa": r["max_von_mises_Pa"],
                                                "mean_von_mises_Pa": r["mean_von_mises_Pa"],
                                                "part_particles": r["part_particles"],
                                                "floating_pieces": r["floating_pieces"],
                                                "solver": r["solver"], "wall_time_s": r["wall_time_s"]})
-        wall += account("part.stressed.json")
-        report["wall_time_s"] = wall
+        report["wall_time_s"] = wall_time()
         subprocess.run(["gnuplot", "-e",
                         "set terminal pngcairo size 800,520; set output '%s/part_stress.png';"
                         "set datafile separator ','; set key outside right; set grid;"
@@ -161,6 +159,7 @@ def main():
                         "title word('sxx syy szz', c-2), '' skip 2 using ($9/1e6):($1*1e3) with lines lw 2 "
                         "title 'von Mises'" % (run, run)], check=True)
         report["figures"].append("part_stress.png")
+    peak = {name: r.get("peak_rss_bytes", 0) for name, r in stages.items()}
     largest = max(peak, key=peak.get)
     report["peak_rss_bytes"] = {"largest": peak[largest], "largest_stage": largest.removesuffix(".json"),
                                 "per_stage": {name.removesuffix(".json"): v for name, v in peak.items()}}

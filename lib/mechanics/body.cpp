@@ -342,8 +342,8 @@ double incremental_energy(const Body& body, const State& st, const Load& load, c
 namespace {
 
 // The preconditioner: a complete (supernodal, CHOLMOD) Cholesky factorisation of the elastic stiffness where
-// available, else incomplete Cholesky, else Jacobi. Factorised once per solve: the plastic stiffness differs only
-// in the springs that yield, so the elastic factor stays a close approximation of it.
+// available, else incomplete Cholesky, else Jacobi. Factorised once per body and supports (Equilibrium): the
+// plastic stiffness differs only in the springs that yield, so the elastic factor stays a close approximation of it.
 class Preconditioner {
  public:
   explicit Preconditioner(const Eigen::SparseMatrix<double>& K) {
@@ -435,21 +435,17 @@ Eigen::SparseMatrix<double> elastic_stiffness(const Body& body, const std::vecto
 // stiffness, each step an inner CG solve, converged no faster per step and cost about 13 solves each: 4× slower.)
 class Minimiser {
  public:
-  Minimiser(const Body& body, State& st, const Load& load, const SolveOptions& o) : body_(body), st_(st), load_(load), o_(o) {
+  // `dof`: each particle axis's free degree of freedom (-1: prescribed, by `load.fixed`), `nfree` of them.
+  Minimiser(const Body& body, State& st, const Load& load, const SolveOptions& o, const std::vector<int>& dof, int nfree)
+      : body_(body), st_(st), load_(load), o_(o), dof_(dof), nfree_(nfree) {
     const std::size_t n = body.size();
     if (st.u.size() != n || st.spring_offset.size() != body.springs.size())
       throw Error("mechanics: the state does not belong to this body");
     if (load.thermal_strain.size() != n || load.fixed.size() != n || load.temperature.size() != n)
       throw Error("mechanics: the load does not belong to this body");
-    dof_.assign(3 * n, -1);
-    for (std::size_t i = 0; i < n; ++i)
-      for (int a = 0; a < 3; ++a) {
-        if (load.fixed[i][a]) {
-          st.u[i][a] = load.prescribed.empty() ? 0.0 : load.prescribed[i][a];
-        } else {
-          dof_[3 * i + a] = nfree_++;
-        }
-      }
+    for (std::size_t i = 0; i < n; ++i)  // prescribed displacements set now
+      for (int a = 0; a < 3; ++a)
+        if (dof[3 * i + a] < 0) st.u[i][a] = load.prescribed.empty() ? 0.0 : load.prescribed[i][a];
     plastic_trial_.resize(body.springs.size());
     ey_ = yield_elongations(body, load, o);
   }
@@ -580,8 +576,8 @@ class Minimiser {
   State& st_;
   const Load& load_;
   const SolveOptions& o_;
-  std::vector<int> dof_;
-  int nfree_ = 0;
+  const std::vector<int>& dof_;
+  const int nfree_;
   std::vector<double> plastic_trial_, ey_;  // trial plastic elongations; yield elongations (∞: elastic)
   std::vector<Vec3> F_;
   Eigen::VectorXd R_;
@@ -596,19 +592,18 @@ struct Equilibrium::Factor {
 Equilibrium::Equilibrium(const Body& body, const std::vector<std::array<std::uint8_t, 3>>& fixed)
     : body_(body), fixed_(fixed) {
   if (fixed.size() != body.size()) throw Error("mechanics: the supports do not belong to this body");
-  std::vector<int> dof(3 * body.size(), -1);
-  int nfree = 0;
+  dof_.assign(3 * body.size(), -1);
   for (std::size_t i = 0; i < body.size(); ++i)
     for (int a = 0; a < 3; ++a)
-      if (!fixed[i][a]) dof[3 * i + a] = nfree++;
-  if (nfree > 0) factor_ = std::make_unique<Factor>(Factor{Preconditioner(elastic_stiffness(body, dof, nfree))});
+      if (!fixed[i][a]) dof_[3 * i + a] = nfree_++;
+  if (nfree_ > 0) factor_ = std::make_unique<Factor>(Factor{Preconditioner(elastic_stiffness(body, dof_, nfree_))});
 }
 
 Equilibrium::~Equilibrium() = default;
 
 SolveReport Equilibrium::solve(State& st, const Load& load, const SolveOptions& o) const {
   if (load.fixed != fixed_) throw Error("mechanics: the load's supports are not those the stiffness was factorised on");
-  Minimiser plastic(body_, st, load, o);
+  Minimiser plastic(body_, st, load, o, dof_, nfree_);
   if (!factor_) return plastic.commit_prescribed();
   const Preconditioner& pre = factor_->pre;
   SolveReport predictor;
@@ -620,7 +615,7 @@ SolveReport Equilibrium::solve(State& st, const Load& load, const SolveOptions& 
     e.yield_stress = nullptr;
     e.tolerance = std::max(o.tolerance, 1e-4);
     State trial = st;
-    predictor = Minimiser(body_, trial, load, e).run(pre);
+    predictor = Minimiser(body_, trial, load, e, dof_, nfree_).run(pre);
     if (predictor.converged) st.u = trial.u;
   }
   auto rep = plastic.run(pre);

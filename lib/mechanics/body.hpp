@@ -136,6 +136,8 @@ class Equilibrium {
   struct Factor;
   const Body& body_;
   std::vector<std::array<std::uint8_t, 3>> fixed_;
+  std::vector<int> dof_;  // each particle axis's free degree of freedom (-1: fixed)
+  int nfree_ = 0;
   std::unique_ptr<Factor> factor_;  // null when every degree of freedom is prescribed
 };
 
