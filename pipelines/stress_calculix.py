@@ -2,7 +2,8 @@
 """CalculiX reference solution for the stress stage's validation.
 
 A block x in [0,Lx], y in [0,Ly], z in [0,Lz] (SI: m, Pa, K), linear elastic isotropic (E, nu) with thermal
-expansion alpha (*EXPANSION, ZERO = T0), its bottom face z = 0 fully clamped, cooled uniformly from T0
+expansion alpha (*EXPANSION, ZERO = T0), its bottom face z = 0 fully clamped (z = Z with --clamp-z Z: the meshed
+block is [Z, Lz] and every point below is still the whole block's), cooled uniformly from T0
 (*INITIAL CONDITIONS, TYPE=TEMPERATURE) to T1 (*TEMPERATURE in one static step). The structured mesh of
 20-node hexahedra (C3D20R by default, --element C3D20 for full integration) is built here by hand, ccx is run in
 a temporary directory and its results are read from the .dat file (*NODE PRINT U, *EL PRINT S and COORD: the
@@ -41,7 +42,7 @@ Reported (JSON on stdout, or --output FILE), for the mesh asked for and for one 
 
 usage: stress_calculix.py [--size Lx,Ly,Lz] [--E E] [--nu NU] [--alpha ALPHA] [--T0 T0] [--T1 T1]
                           [--divisions nx,ny,nz] [--element C3D20R|C3D20] [--sphere-radius R]
-                          [--output FILE] [--keep DIR] [--selftest]
+                          [--clamp-z Z] [--output FILE] [--keep DIR] [--selftest]
 Needs ccx (Debian: calculix-ccx, in scripts/install-deps.sh) and numpy.
 """
 import argparse
@@ -491,10 +492,13 @@ def solve(ccx, workdir, job, size, divisions, mat, bc, element, keep=None):
     return sol, wall
 
 
-def block_results(sol, wall, radius):
+def block_results(sol, wall, radius, clamp_z=0.0):
+    """The block's results at the points of the whole block [0, Lz]; the mesh spans [clamp_z, Lz] (its own
+    coordinates start at 0), so every point is shifted down by clamp_z."""
     m = sol.mesh
-    L = m.size
-    centre = L / 2.0
+    shift = np.array([0.0, 0.0, clamp_z])
+    L = m.size + shift
+    centre = L / 2.0 - shift
     s_c = sol.nodal_stress_at(centre)
     s_fit, n_fit = sol.ip_fit_stress_at(centre)
     s_sph, vol_ratio, n_ip = sol.sphere_average_ip(centre, radius)
@@ -505,7 +509,7 @@ def block_results(sol, wall, radius):
         "nodes": m.n_nodes,
         "elements": m.n_elements,
         "equations": 3 * m.n_nodes,
-        "centre_m": centre.tolist(),
+        "centre_m": (centre + shift).tolist(),
         "centre_von_mises_Pa": float(von_mises(s_c)),
         "centre_stress_Pa": tensor_dict(s_c),
         "centre_von_mises_ip_fit_Pa": float(von_mises(s_fit)),
@@ -515,8 +519,8 @@ def block_results(sol, wall, radius):
         "centre_sphere_integration_points": n_ip,
         "centre_sphere_volume_ratio": vol_ratio,
         "centre_sphere_von_mises_nodal_Pa": float(von_mises(s_sph_n)),
-        "top_centre_displacement_m": sol.displacement((L[0] / 2, L[1] / 2, L[2])).tolist(),
-        "top_corner_displacement_m": sol.displacement((L[0], L[1], L[2])).tolist(),
+        "top_centre_displacement_m": sol.displacement((L[0] / 2, L[1] / 2, L[2] - clamp_z)).tolist(),
+        "top_corner_displacement_m": sol.displacement((L[0], L[1], L[2] - clamp_z)).tolist(),
         "max_abs_nodal_von_mises_Pa": float(von_mises(sol.nodal_stress).max()),
         "ccx_wall_time_s": round(wall, 3),
     }
@@ -641,6 +645,9 @@ def main():
                     help="20-node brick, reduced (2x2x2) or full (3x3x3) integration (default C3D20R)")
     ap.add_argument("--sphere-radius", type=float, default=0.06e-3, help="radius of the averaging sphere about "
                     "the centre, m (default 0.06e-3)")
+    ap.add_argument("--clamp-z", type=float, default=0.0, metavar="Z",
+                    help="clamp the block at z = Z instead of z = 0: the mesh spans [Z, Lz] and every reported point "
+                         "is the whole block's (a particle body whose clamped centres lie above z = 0), m (default 0)")
     ap.add_argument("--output", help="write the JSON here instead of stdout")
     ap.add_argument("--keep", metavar="DIR", help="keep the .inp (and ccx's .dat, .frd, log) in DIR")
     ap.add_argument("--selftest", action="store_true", help="run the closed-form checks (free contraction, "
@@ -652,6 +659,8 @@ def main():
         ap.error("T1 equals T0: no load")
     if args.sphere_radius <= 0 or args.sphere_radius >= 0.5 * min(args.size):
         ap.error("--sphere-radius must be positive and smaller than half the smallest block size")
+    if not (0.0 <= args.clamp_z < 0.5 * args.size[2] - args.sphere_radius):
+        ap.error("--clamp-z must lie in [0, Lz/2 - sphere radius): the averaging sphere must stay above the clamp")
 
     t_start = time.monotonic()
     ccx = ccx_path()
@@ -667,12 +676,13 @@ def main():
         else:
             fine_div = tuple(args.divisions)
             coarse_div = tuple(max(1, n // 2) for n in fine_div)
-            sol, wall = solve(ccx, work, "stress_fine", args.size, fine_div, mat, "clamp_bottom", args.element,
+            meshed = (args.size[0], args.size[1], args.size[2] - args.clamp_z)
+            sol, wall = solve(ccx, work, "stress_fine", meshed, fine_div, mat, "clamp_bottom", args.element,
                               args.keep)
-            fine = block_results(sol, wall, args.sphere_radius)
-            sol, wall = solve(ccx, work, "stress_coarse", args.size, coarse_div, mat, "clamp_bottom",
+            fine = block_results(sol, wall, args.sphere_radius, args.clamp_z)
+            sol, wall = solve(ccx, work, "stress_coarse", meshed, coarse_div, mat, "clamp_bottom",
                               args.element, args.keep)
-            coarse = block_results(sol, wall, args.sphere_radius)
+            coarse = block_results(sol, wall, args.sphere_radius, args.clamp_z)
             E_a_dT = args.E * args.alpha * (args.T0 - args.T1)
 
             def change(key, i=None):
@@ -682,14 +692,14 @@ def main():
                 return 100.0 * (f - c) / f if f != 0 else None
 
             report = {
-                "problem": "block [0,Lx]x[0,Ly]x[0,Lz], bottom face z=0 fully clamped, linear elastic, uniform "
+                "problem": "block [0,Lx]x[0,Ly]x[Z,Lz], bottom face z=Z (--clamp-z) fully clamped, linear elastic, uniform "
                            "temperature change T0 -> T1 (*EXPANSION ZERO=T0)",
                 "solver": f"CalculiX ccx {version}",
                 "ccx_version": version,
                 "inputs": {"size_m": list(args.size), "E_Pa": args.E, "nu": args.nu, "alpha_per_K": args.alpha,
                            "T0_K": args.T0, "T1_K": args.T1, "divisions": list(fine_div),
                            "coarse_divisions": list(coarse_div), "element": args.element,
-                           "sphere_radius_m": args.sphere_radius},
+                           "sphere_radius_m": args.sphere_radius, "clamp_z_m": args.clamp_z},
                 "E_alpha_dT_Pa": E_a_dT,
                 "biaxial_film_stress_Pa": E_a_dT / (1.0 - args.nu),
             }

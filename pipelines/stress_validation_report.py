@@ -16,6 +16,7 @@ TARGETS = {  # metric: (target, tolerance, what)
     "free_bar_max_stress_ratio": (0.0, 0.01, "free bar: largest von Mises / (E alpha dT)"),
     "tensile_E_ratio": (1.0, 0.03, "tensile test on a new packing: E / E_material"),
     "tensile_nu_error": (0.0, 0.03, "tensile test on a new packing: nu - nu_material"),
+    "tensile_anisotropy": (1.0, 0.05, "tensile tests on a new packing: E_z / mean(E_x, E_y)"),
     "bilayer_curvature_ratio": (1.0, 0.05, "bilayer, mismatch strain 1e-3: curvature / Timoshenko 3 de / (2 h)"),
     "yield_plateau_ratio": (1.0, 0.03, "tensile plateau on a new packing / yield stress"),
 }
@@ -40,7 +41,8 @@ def main():
         for part in ("centre_von_mises", "top_centre_uz"):
             report["metrics"]["calculix_ratio." + part] = {
                 "value": c[part], "target": 1.0, "tolerance": 0.10, "met": abs(c[part] - 1.0) <= 0.10,
-                "what": "clamped block 0.6 x 0.6 x 0.3 mm cooled 100 K, lpbf / CalculiX (C3D20R)"}
+                "what": "clamped block 0.6 x 0.6 x 0.3 mm cooled 100 K, lpbf / CalculiX (C3D20R) clamped at the "
+                        "plane of the clamped particles' springs (clamp_z_m)"}
     else:
         report["calculix_ratio"] = None
         report["metrics"]["calculix_ratio"] = {"value": None, "met": False,

@@ -123,6 +123,8 @@ double scale_lattice_to_modulus(Body& body, const std::vector<std::uint8_t>& lat
       ++count;
     }
   if (count == 0) return 1.0;
+  for (auto& sp : body.springs)
+    if (lat[sp.i] && lat[sp.j]) sp.stiffness /= fabric_weight(body.fabric_factor, sp.n);
   // Σ over the interior particles of their springs' (1/2) k ℓ² m mᵀ (m: n in Voigt order), and their volumes.
   Eigen::Matrix<double, 6, 6> Cs = Eigen::Matrix<double, 6, 6>::Zero();
   double V = 0.0;
@@ -169,7 +171,9 @@ void set_parameters(Body& body, const ModelParameters& mp) {
     s2[s.j] += s.length * s.length;
   }
   for (auto& s : body.springs)
-    s.stiffness = mp.spring_factor * 6.0 * mp.youngs_modulus * (body.volume[s.i] / s2[s.i] + body.volume[s.j] / s2[s.j]);
+    s.stiffness = mp.spring_factor * fabric_weight(mp.fabric_factor, s.n) * 6.0 * mp.youngs_modulus *
+                  (body.volume[s.i] / s2[s.i] + body.volume[s.j] / s2[s.j]);
+  body.fabric_factor = mp.fabric_factor;
   body.volumetric_modulus = mp.volumetric_ratio * mp.youngs_modulus;
   body.youngs_modulus = mp.youngs_modulus;
   body.yield_factor = mp.yield_factor;

@@ -39,7 +39,15 @@ struct ModelParameters {
   double spring_factor = 1.0;      // c_E: spring stiffness over the affine estimate
   double volumetric_ratio = 0.0;   // K_v / E of the volumetric term
   double yield_factor = 1.0;       // c_y: a spring yields at elongation c_y σ_y(T̄) / E · ℓ
+  double fabric_factor = 0.0;      // b: spring stiffness × fabric_weight(b, n), see below
 };
+
+// The fabric correction of a deposited packing. Contact normals of a packing poured under gravity lean towards
+// the vertical (Oda 1972, Soils Found. 12(1):17; Kanatani 1984, Int. J. Eng. Sci. 22:149: the fabric tensor), so
+// the same spring law gives a packing stiffer along z than across (measured on lpbf's packings: E_z / E_xy ≈ 1.18).
+// Each spring's stiffness is weighted by w = 1 + b P₂(n_z), P₂(c) = (3c² − 1)/2, with b calibrated so the packing's
+// E_z equals its E_x, E_y (the target continuum is isotropic). w > 0 needs −1 < b < 2.
+inline double fabric_weight(double b, const Vec3& n) { return 1.0 + b * 0.5 * (3.0 * n.z() * n.z() - 1.0); }
 
 struct Spring {
   std::uint32_t i = 0, j = 0;
@@ -58,6 +66,7 @@ struct Body {
   double volumetric_modulus = 0.0;  // Pa, K_v
   double youngs_modulus = 0.0;      // Pa, the target E (scales the yield elongation)
   double yield_factor = 1.0;
+  double fabric_factor = 0.0;       // b of fabric_weight, applied to every spring by set_parameters
   std::size_t size() const { return volume.size(); }
 };
 
@@ -80,7 +89,8 @@ std::vector<std::int32_t> pieces(std::size_t n, const std::vector<std::array<std
 void set_parameters(Body& body, const ModelParameters& parameters);
 
 // Rescales the springs flagged in `lattice` (both ends on a regular lattice, e.g. the plate) so that the lattice's
-// Young's modulus along z is E. A Bravais lattice deforms affinely, so its stiffness tensor is the sum over one
+// Young's modulus along z is E, without the powder's fabric correction (the lattice is not a poured packing). A
+// Bravais lattice deforms affinely, so its stiffness tensor is the sum over one
 // interior particle's springs, C = (1/2V) Σ k ℓ² n⊗n⊗n⊗n, plus the volumetric term's K_v δδ; E_z = 1/S_33. The
 // factor is found by bisection (the volumetric term is not scaled). Returns it (1 when no interior particle).
 double scale_lattice_to_modulus(Body& body, const std::vector<std::uint8_t>& lattice_particle, double E);

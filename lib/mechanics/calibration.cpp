@@ -98,43 +98,71 @@ Calibration calibrate(Sample& s, const CalibrationTargets& t, double grip,
   mp.youngs_modulus = t.youngs_modulus;
   const SolveOptions elastic;
   const double e0 = 1e-4;
-  // E and ν of the sample with a unit spring factor and volumetric ratio `ratio` (E scales with the factor).
-  auto measure = [&](double ratio) {
+  // E (mean of x, y, z), ν (mean) and E_z / E_xy of the sample with a unit spring factor, volumetric ratio
+  // `ratio` and fabric factor `b` (E scales with the spring factor).
+  struct Measured {
+    double E = 0.0, nu = 0.0, anisotropy = 0.0;
+    std::array<double, 3> E_axis{};
+  };
+  auto measure = [&](double ratio, double b) {
     ModelParameters q = mp;
     q.spring_factor = 1.0;
     q.volumetric_ratio = ratio;
+    q.fabric_factor = b;
     set_parameters(s.body, q);
-    // Along x, y and z: the deposited packing is anisotropic (z, the direction of gravity, is stiffer).
-    const auto a = tensile_test(s, 0, e0, grip, elastic);
-    const auto b = tensile_test(s, 1, e0, grip, elastic);
-    const auto z = tensile_test(s, 2, e0, grip, elastic);
+    Measured r;
+    for (int axis = 0; axis < 3; ++axis) {
+      const auto a = tensile_test(s, axis, e0, grip, elastic);
+      r.E_axis[axis] = a.youngs_modulus;
+      r.E += a.youngs_modulus / 3.0;
+      r.nu += a.poisson_ratio / 3.0;
+    }
+    r.anisotropy = 2.0 * r.E_axis[2] / (r.E_axis[0] + r.E_axis[1]);
     c.tests += 3;
-    return std::array<double, 2>{(a.youngs_modulus + b.youngs_modulus + z.youngs_modulus) / 3.0,
-                                 (a.poisson_ratio + b.poisson_ratio + z.poisson_ratio) / 3.0};
+    return r;
   };
-  // ν rises with the volumetric ratio; bracket it, then bisect (secant steps) to 0.002.
-  auto m0 = measure(0.0);
-  c.poisson_floor = m0[1];
+  // The fabric factor at a given volumetric ratio: secant steps on E_z / E_xy = 1 (to 0.3 %), from b = 0.
+  double b = 0.0;
+  auto isotropic = [&](double ratio, Measured m) {
+    double b0 = b, g0 = m.anisotropy - 1.0, b1 = b - g0;  // E_z / E_xy − 1 ≈ g0 + b (affine estimate)
+    for (int it = 0; it < 8 && std::abs(g0) > 0.003; ++it) {
+      b1 = std::clamp(b1, -0.8, 1.5);
+      m = measure(ratio, b1);
+      const double g1 = m.anisotropy - 1.0;
+      const double next = g1 != g0 ? b1 - g1 * (b1 - b0) / (g1 - g0) : b1;
+      b0 = b1;
+      g0 = g1;
+      b1 = next;
+    }
+    if (std::abs(g0) > 0.01) throw Error("calibration: the fabric correction does not make the packing isotropic");
+    b = b0;
+    return m;
+  };
+  // ν rises with the volumetric ratio; bracket it, then bisect (secant steps) to 0.002, each with its own fabric
+  // factor (the isotropic volumetric term dilutes the springs' anisotropy).
+  auto at = [&](double ratio) { return isotropic(ratio, measure(ratio, b)); };
+  const Measured m0 = at(0.0);
+  c.poisson_floor = m0.nu;
   double ratio = 0.0;
-  std::array<double, 2> m = m0;
-  if (t.poisson_ratio <= m0[1]) {
-    c.poisson_reached = t.poisson_ratio >= m0[1] - 0.03;
+  Measured m = m0;
+  if (t.poisson_ratio <= m0.nu) {
+    c.poisson_reached = t.poisson_ratio >= m0.nu - 0.03;
   } else {
     double lo = 0.0, hi = 0.5;
-    std::array<double, 2> mlo = m0, mhi = measure(hi);
-    while (mhi[1] < t.poisson_ratio && hi < 64.0) {
+    Measured mlo = m0, mhi = at(hi);
+    while (mhi.nu < t.poisson_ratio && hi < 64.0) {
       lo = hi;
       mlo = mhi;
       hi *= 2.0;
-      mhi = measure(hi);
+      mhi = at(hi);
     }
-    if (mhi[1] < t.poisson_ratio) throw Error("calibration: the packing cannot reach ν = " + std::to_string(t.poisson_ratio));
+    if (mhi.nu < t.poisson_ratio) throw Error("calibration: the packing cannot reach ν = " + std::to_string(t.poisson_ratio));
     for (int it = 0; it < 12; ++it) {
-      const double w = (t.poisson_ratio - mlo[1]) / (mhi[1] - mlo[1]);
+      const double w = (t.poisson_ratio - mlo.nu) / (mhi.nu - mlo.nu);
       ratio = lo + std::clamp(w, 0.1, 0.9) * (hi - lo);
-      m = measure(ratio);
-      if (std::abs(m[1] - t.poisson_ratio) < 0.002) break;
-      if (m[1] < t.poisson_ratio) {
+      m = at(ratio);
+      if (std::abs(m.nu - t.poisson_ratio) < 0.002) break;
+      if (m.nu < t.poisson_ratio) {
         lo = ratio;
         mlo = m;
       } else {
@@ -144,13 +172,15 @@ Calibration calibrate(Sample& s, const CalibrationTargets& t, double grip,
     }
   }
   // E is linear in the stiffness scale at a fixed ratio of the two terms.
-  mp.spring_factor = t.youngs_modulus / m[0];
+  mp.spring_factor = t.youngs_modulus / m.E;
   mp.volumetric_ratio = ratio * mp.spring_factor;
+  mp.fabric_factor = b;
   set_parameters(s.body, mp);
   {
-    const auto check = measure(ratio);
-    c.youngs_modulus = check[0] * mp.spring_factor;
-    c.poisson_ratio = check[1];
+    const auto check = measure(ratio, b);
+    c.youngs_modulus = check.E * mp.spring_factor;
+    for (int a = 0; a < 3; ++a) c.youngs_modulus_axis[a] = check.E_axis[a] * mp.spring_factor;
+    c.poisson_ratio = check.nu;
     set_parameters(s.body, mp);
   }
   // Yield: the plateau is homogeneous of degree one in the yield elongations, so one test fixes the factor.

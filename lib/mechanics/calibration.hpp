@@ -1,9 +1,10 @@
 // Virtual tensile tests on a bonded packing, and the calibration of the model's micro-parameters from them:
-// the spring factor and the volumetric ratio so the packing has the material's E and ν, the yield factor so its
-// tensile plateau is the yield stress. The affine estimate k = 6 E V / Σ ℓ² is the start; the tests correct it
+// the spring factor and the volumetric ratio so the packing has the material's E and ν, the fabric factor so it
+// is isotropic (E_z = E_xy), the yield factor so its tensile plateau is the yield stress. The affine estimate k = 6 E V / Σ ℓ² is the start; the tests correct it
 // for the packing's non-affine relaxation and its free surfaces (André et al. 2012, Powder Technol. 217:249,
 // calibrate their beam bonds the same way).
 #pragma once
+#include <array>
 #include <functional>
 #include <string>
 #include <vector>
@@ -44,7 +45,8 @@ struct CalibrationTargets {
 
 struct Calibration {
   ModelParameters parameters;    // the calibrated factors (youngs_modulus = the target)
-  double youngs_modulus = 0.0;   // Pa, the sample's E with them (mean of the tests along x and y)
+  double youngs_modulus = 0.0;   // Pa, the sample's E with them (mean of the tests along x, y and z)
+  std::array<double, 3> youngs_modulus_axis{};  // Pa, along x, y and z
   double poisson_ratio = 0.0;    // the sample's ν with them
   double poisson_floor = 0.0;    // ν with no volumetric term: the model cannot go below it
   bool poisson_reached = true;   // false: the target is below the floor

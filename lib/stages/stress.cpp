@@ -23,7 +23,7 @@ namespace lpbf::stages {
 namespace {
 
 constexpr double pi = std::numbers::pi;
-constexpr int calibration_version = 1;  // bump when the model or the calibration procedure changes
+constexpr int calibration_version = 2;  // bump when the model or the calibration procedure changes
 
 std::uint64_t pair_key(std::int64_t a, std::int64_t b) {
   if (a > b) std::swap(a, b);
@@ -316,7 +316,9 @@ std::string calibration_json(const mechanics::Calibration& c) {
   j["spring_factor"] = c.parameters.spring_factor;
   j["volumetric_ratio"] = c.parameters.volumetric_ratio;
   j["yield_factor"] = c.parameters.yield_factor;
+  j["fabric_factor"] = c.parameters.fabric_factor;
   j["measured_youngs_modulus_Pa"] = c.youngs_modulus;
+  j["measured_youngs_modulus_xyz_Pa"] = c.youngs_modulus_axis;
   j["measured_poisson_ratio"] = c.poisson_ratio;
   j["poisson_floor"] = c.poisson_floor;
   j["poisson_reached"] = c.poisson_reached;
@@ -339,7 +341,9 @@ mechanics::Calibration calibration_from_json(const std::string& text, const std:
     c.parameters.spring_factor = j.at("spring_factor").get<double>();
     c.parameters.volumetric_ratio = j.at("volumetric_ratio").get<double>();
     c.parameters.yield_factor = j.at("yield_factor").get<double>();
+    c.parameters.fabric_factor = j.at("fabric_factor").get<double>();
     c.youngs_modulus = j.value("measured_youngs_modulus_Pa", 0.0);
+    c.youngs_modulus_axis = j.value("measured_youngs_modulus_xyz_Pa", std::array<double, 3>{});
     c.poisson_ratio = j.value("measured_poisson_ratio", 0.0);
     c.poisson_floor = j.value("poisson_floor", 0.0);
     c.poisson_reached = j.value("poisson_reached", true);
@@ -352,8 +356,9 @@ mechanics::Calibration calibration_from_json(const std::string& text, const std:
     throw Error(where + ": not a stress calibration (" + std::string(e.what()) + ")");
   }
   if (!(c.parameters.youngs_modulus > 0.0) || !(c.parameters.spring_factor > 0.0) ||
-      !(c.parameters.volumetric_ratio >= 0.0) || !(c.parameters.yield_factor > 0.0))
-    throw Error(where + ": calibration factors must be positive");
+      !(c.parameters.volumetric_ratio >= 0.0) || !(c.parameters.yield_factor > 0.0) ||
+      !(c.parameters.fabric_factor > -1.0 && c.parameters.fabric_factor < 2.0))
+    throw Error(where + ": calibration factors must be positive (the fabric factor in (−1, 2))");
   return c;
 }
 

@@ -163,6 +163,16 @@ TEST(Body, CalibrationReachesItsTargetsOnItsSample) {
   EXPECT_NEAR(c.youngs_modulus / 193e9, 1.0, 0.01);
   EXPECT_NEAR(c.poisson_ratio, 0.30, 0.005);
   EXPECT_GT(c.parameters.volumetric_ratio, 0.0);
+  // The poured packing is stiffer along z; the fabric factor makes it isotropic: E_z = E_xy within 1 % on its
+  // sample, where the uncorrected springs (b = 0) give E_z / E_xy above 1.08.
+  const auto& E = c.youngs_modulus_axis;
+  EXPECT_LT(c.parameters.fabric_factor, -0.05);
+  EXPECT_NEAR(2.0 * E[2] / (E[0] + E[1]), 1.0, 0.01);
+  ModelParameters flat = c.parameters;
+  flat.fabric_factor = 0.0;
+  set_parameters(s.body, flat);
+  const double ex = tensile_test(s, 0, 1e-4, 40e-6, {}).youngs_modulus, ey = tensile_test(s, 1, 1e-4, 40e-6, {}).youngs_modulus;
+  EXPECT_GT(2.0 * tensile_test(s, 2, 1e-4, 40e-6, {}).youngs_modulus / (ex + ey), 1.08);
   // A target below what the springs alone give cannot be reached, and says so.
   auto s2 = small_sample(0.0);
   const auto low = calibrate(s2, CalibrationTargets{193e9, 0.10, 0.0}, 40e-6, {}, 293.0);
@@ -208,6 +218,12 @@ TEST(Body, ThePlateLatticeIsScaledToTheMaterialsModulusAlongZ) {
   const double before = tensile_test(s, 2, 1e-4, 1.2 * a, {}).youngs_modulus;
   const double f = scale_lattice_to_modulus(s.body, std::vector<std::uint8_t>(x.size(), 1), 193e9);
   const double after = tensile_test(s, 2, 1e-4, 1.2 * a, {}).youngs_modulus;
+  // The powder's fabric correction is not the lattice's: the scaled lattice is the same with it.
+  Sample t = s;
+  set_parameters(t.body, ModelParameters{193e9, 1.12, 0.62, 0.5, -0.3});
+  scale_lattice_to_modulus(t.body, std::vector<std::uint8_t>(x.size(), 1), 193e9);
+  for (std::size_t k = 0; k < s.body.springs.size(); ++k)
+    EXPECT_NEAR(t.body.springs[k].stiffness / s.body.springs[k].stiffness, 1.0, 1e-12);
   EXPECT_GT(std::abs(before / 193e9 - 1.0), 0.05) << "the powder's factors do not fit the lattice";
   // The affine modulus is the infinite lattice's; a finite block's free faces read higher by a surface term that
   // falls as 1/N (measured: +6.4 % at N = 8, +5.0 % at 12, +3.5 % at 18).

@@ -40,8 +40,8 @@ void write_block(const std::filesystem::path& path, bool plate = false) {
 }
 
 void write_calibration(const std::filesystem::path& path) {  // factors of the validation's calibration
-  std::ofstream(path) << R"({"version": 1, "youngs_modulus_Pa": 193e9, "spring_factor": 1.16, "volumetric_ratio": 1.07,
-                             "yield_factor": 0.485})";
+  std::ofstream(path) << R"({"version": 2, "youngs_modulus_Pa": 193e9, "spring_factor": 1.16, "volumetric_ratio": 1.07,
+                             "yield_factor": 0.485, "fabric_factor": -0.2})";
 }
 
 nlohmann::json read_json(const std::filesystem::path& p) {
@@ -147,7 +147,7 @@ TEST(StressTool, BadInputIsRefusedByNameWithoutOutput) {
   EXPECT_NE(r.err.find("bed.vtkhdf"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "out.vtkhdf"));
   // A calibration that is not one.
-  std::ofstream(dir / "bad.json") << R"({"version": 1, "spring_factor": -1})";
+  std::ofstream(dir / "bad.json") << R"({"version": 2, "spring_factor": -1})";
   r = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " --calibration " + (dir / "bad.json").string() +
                                         " -o " + (dir / "out.vtkhdf").string());
   EXPECT_EQ(r.exit_code, 1);

@@ -1,7 +1,7 @@
 // The stress stage against closed forms and CalculiX (docs/validation/stress.md), on bonded blocks of lpbf's own
 // geometric packing. The model is calibrated once on one block (seed 1); every comparison runs on other blocks
-// (seeds 2, 3), so E, ν and the plateau are predictions of the calibrated model on a new packing, and the clamped,
-// free and bilayer bars, and the CalculiX block, test the model's thermal load and virial stress.
+// (seeds 2, 3), so E, ν, the isotropy and the plateau are predictions of the calibrated model on a new packing,
+// and the clamped, free and bilayer bars, and the CalculiX block, test the model's thermal load and virial stress.
 // With LPBF_STRESS_REPORT=<file.json> set, the metrics are also written there (make stress-validation).
 #include <gtest/gtest.h>
 
@@ -111,13 +111,17 @@ TEST(StressValidation, TensileModulusAndPoissonRatioOnANewPacking) {
   const double E = (a.youngs_modulus + b.youngs_modulus + z.youngs_modulus) / 3.0;
   const double nu = (a.poisson_ratio + b.poisson_ratio + z.poisson_ratio) / 3.0;
   const double ratio = E / steel().youngs_modulus, err = nu - steel().poisson_ratio;
+  // The fabric correction's prediction: the new packing is isotropic too (uncorrected: E_z / E_xy = 1.18).
+  const double anisotropy = 2.0 * z.youngs_modulus / (a.youngs_modulus + b.youngs_modulus);
   record("tensile_E_ratio", ratio);
   record("tensile_nu_error", err);
+  record("tensile_anisotropy", anisotropy);
   record("tensile", {{"E_x_Pa", a.youngs_modulus}, {"E_y_Pa", b.youngs_modulus}, {"E_z_Pa", z.youngs_modulus},
                      {"nu_x", a.poisson_ratio}, {"nu_y", b.poisson_ratio}, {"nu_z", z.poisson_ratio},
                      {"calibration", nlohmann::json::parse(stages::calibration_json(c))}});
   EXPECT_NEAR(ratio, 1.0, 0.03);
   EXPECT_NEAR(err, 0.0, 0.03);
+  EXPECT_NEAR(anisotropy, 1.0, 0.05);
   EXPECT_TRUE(c.poisson_reached);
 }
 
@@ -223,6 +227,16 @@ TEST(StressValidation, ClampedBlockAgainstCalculiX) {
   auto l = load_for(s, steel().thermal_expansion * dT);
   for (std::size_t i = 0; i < s.position.size(); ++i)
     if (s.position[i].z() < 0.5 * d50()) l.fixed[i] = {1, 1, 1};
+  // The clamp holds particle centres, which lie above z = 0: the continuum's clamped face is the plane z_c at
+  // which an affine field u ∝ (z − z_c) puts no net extra force on the springs from clamped to free particles,
+  // Σ k (z_clamped − z_c) = 0 (docs/validation/stress.md). CalculiX is clamped there.
+  double kz = 0.0, ksum = 0.0;
+  for (const auto& sp : s.body.springs) {
+    if (l.fixed[sp.i][0] == l.fixed[sp.j][0]) continue;
+    kz += sp.stiffness * (l.fixed[sp.i][0] ? s.position[sp.i] : s.position[sp.j]).z();
+    ksum += sp.stiffness;
+  }
+  const double clamp_z = kz / ksum;
   mechanics::State st;
   st.reset(s.body);
   ASSERT_TRUE(mechanics::solve(s.body, st, l, {}).converged);
@@ -242,12 +256,16 @@ TEST(StressValidation, ClampedBlockAgainstCalculiX) {
   nlohmann::json mine = {{"centre_sphere_von_mises_Pa", vm},
                          {"centre_sphere_stress_Pa", m},
                          {"top_centre_uz_m", uz},
+                         {"clamp_z_m", clamp_z},
                          {"particles", s.position.size()}};
   record("calculix_block_lpbf", mine);
   // The reference: pipelines/stress_calculix.py (CalculiX, C3D20R), when ccx is installed.
   const std::string out = testing::TempDir() + "/calculix.json";
-  const std::string cmd = std::string("/usr/bin/python3 ") + LPBF_SOURCE_DIR + "/pipelines/stress_calculix.py --output " +
-                          out + " > /dev/null 2>&1";
+  std::ostringstream cmd_text;
+  cmd_text.precision(17);
+  cmd_text << "/usr/bin/python3 " << LPBF_SOURCE_DIR << "/pipelines/stress_calculix.py --clamp-z " << clamp_z
+           << " --output " << out << " > /dev/null 2>&1";
+  const std::string cmd = cmd_text.str();
   if (std::system("command -v ccx > /dev/null 2>&1") != 0 || std::system(cmd.c_str()) != 0)
     GTEST_SKIP() << "CalculiX (ccx) not installed: bash scripts/install-deps.sh installs calculix-ccx";
   nlohmann::json ref;
