@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   auto& app = tool.app();
   std::string bed_path, out_path, scheme = "implicit";
   double target = 473.0, tolerance = 1.0, dwell = 0.0, max_time = 60.0, time_step = 0.0;
-  double max_step_change = 50.0, observe_every = 0.0;
+  double max_step_change = 50.0, step_error = 0.0, max_step_growth = 2.0, observe_every = 0.0;
   app.add_option("bed", bed_path, "Scanned (or cooled) bed, .vtkhdf")->required()->type_name("BED");
   app.add_option("-o,--output", out_path, "Cooled bed, .vtkhdf")->required()->type_name("FILE");
   cli::add_quantity(app, "--target", target, units::temperature,
@@ -38,6 +38,10 @@ int main(int argc, char** argv) {
                     "Fixed time step (default: implicit steps that grow while temperatures change slowly)");
   cli::add_quantity(app, "--max-step-change", max_step_change, units::temperature,
                     "Implicit steps shrink when one changes a temperature by more than this");
+  cli::add_quantity(app, "--step-error", step_error, units::temperature,
+                    "Local error bound of an implicit step (0: steps limited by --max-step-change only)");
+  app.add_option("--max-step-growth", max_step_growth, "With --step-error: steps grow by at most this factor")
+      ->capture_default_str();
   cli::ThermalOptions thermal_options;
   thermal_options.declare(app);
   cli::add_quantity(app, "--observe-every", observe_every, units::duration,
@@ -46,6 +50,9 @@ int main(int argc, char** argv) {
   return tool.run(argc, argv, [&](cli::Tool& t) {
     if (!(target > 0.0)) throw UsageError("--target must be positive");
     if (dwell < 0.0 || !(max_time > 0.0)) throw UsageError("--dwell must be >= 0 and --max-time positive");
+    if (!(max_step_growth >= 1.25 && max_step_growth <= 10.0))
+      throw UsageError("--max-step-growth must lie in [1.25, 10]");
+    if (!(step_error >= 0.0)) throw UsageError("--step-error must be >= 0");
     t.check_outputs({bed_path}, {out_path});
     stages::ScanOptions o;
     thermal_options.apply(o);
@@ -54,6 +61,8 @@ int main(int argc, char** argv) {
     o.stop_temperature = dwell > 0.0 ? 0.0 : target;
     o.stop_tolerance = tolerance;
     o.max_step_change = max_step_change;
+    o.max_step_growth = max_step_growth;
+    o.step_error = step_error;
     o.scheme = scheme == "explicit" ? thermal::Scheme::explicit_euler : thermal::Scheme::implicit_euler;
     o.time_step = time_step;
     // Cooling takes few (growing) steps: observe every step unless told otherwise.

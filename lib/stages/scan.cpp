@@ -154,6 +154,44 @@ void check_path_inside(const std::vector<Segment>& segs, const Vec3& blo, const 
                       fmt(blo.y()) + ", " + fmt(bhi.y()) + "] m");
 }
 
+// The length of the next implicit cooling step. Without an error bound (step_error 0): grow by 1.25 a step while
+// no temperature moves by more than max_step_change in one, halve when one does. With one: the local error of
+// the backward-Euler step is estimated from its distance to the explicit predictor of the step before (Milne's
+// device: predictor and corrector of the same order, Hairer, Nørsett & Wanner 1993, Solving ODEs I, §III.5),
+// err = max_i dt/(dt + dt_prev) |T_i − (T_i,prev + dt · rate_i,prev)| ≈ ½ dt² |T''|, and the next step is
+// dt · 0.9 √(step_error / err), between 0.5 and max_step_growth times this one, and halved past max_step_change.
+class CoolingSteps {
+ public:
+  CoolingSteps(double cap, const ScanOptions& o) : cap_(cap), o_(o) {}
+  // After a step of length dt (planned: `planned`) from `before` to `after` whose largest change was `change`.
+  double next(double dt, double planned, double change, const std::vector<double>& before,
+              const std::vector<double>& after) {
+    double factor = 1.25;
+    if (o_.step_error > 0.0) {
+      const std::size_t n = after.size();
+      if (rate_.size() == n) {
+        double err = 0.0;
+        const double w = dt / (dt + dt_prev_);
+        for (std::size_t i = 0; i < n; ++i)
+          err = std::max(err, w * std::abs(after[i] - before[i] - dt * rate_[i]));
+        factor = std::clamp(0.9 * std::sqrt(o_.step_error / std::max(err, 1e-300)), 0.5,
+                            std::max(1.25, o_.max_step_growth));
+      }
+      rate_.resize(n);
+      for (std::size_t i = 0; i < n; ++i) rate_[i] = (after[i] - before[i]) / dt;
+      dt_prev_ = dt;
+    }
+    if (change > o_.max_step_change) factor = std::min(factor, 0.5);
+    return std::min(factor * planned, cap_);
+  }
+
+ private:
+  double cap_;
+  const ScanOptions& o_;
+  std::vector<double> rate_;
+  double dt_prev_ = 0.0;
+};
+
 // Columns of a 2-D grid over x, y holding particle indices (the active window).
 struct ColumnGrid {
   double x0 = 0, y0 = 0, cell = 1;
@@ -660,10 +698,9 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   double t = 0.0, t_stop = 0.0;
   Scatter scatter;
   observe(0.0, segs.front().from, 0.0);
-  // Cooling: implicit steps start at 50 explicit bounds and grow by 1.25 per step while no temperature moves
-  // by more than max_step_change in a step (halved when one does), capped at 1/50 of the dwell.
+  // Cooling: implicit steps start at 50 explicit bounds, capped at 1/50 of the dwell (CoolingSteps).
   double cooling_dt = 50.0 * solver.stable_time_step();
-  const double cooling_dt_cap = std::max(cooling_dt, t_end / 50.0);
+  CoolingSteps cooling_steps(std::max(cooling_dt, t_end / 50.0), o);
   std::vector<double> before;
   std::vector<std::uint32_t> all_indices;
   if (!active) {
@@ -725,8 +762,13 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
         hottest = std::max(hottest, solver.temperature()[i]);
         hottest_before = std::max(hottest_before, before[i]);
       }
-      cooling_dt = change > o.max_step_change ? 0.5 * cooling_dt : std::min(1.25 * cooling_dt, cooling_dt_cap);
+      cooling_dt = cooling_steps.next(dt, cooling_dt, change, before, solver.temperature());
       const double limit = o.stop_temperature + o.stop_tolerance;
+      // Land on the target: the next step no longer than the hottest particle's last rate needs to reach half the
+      // tolerance above it (its cooling slows, so the rate over-estimates it and the steps approach from above).
+      if (o.stop_temperature > 0.0 && o.land_on_target && hottest > limit && hottest_before > hottest)
+        cooling_dt = std::min(cooling_dt, (hottest - (o.stop_temperature + 0.5 * o.stop_tolerance)) /
+                                              ((hottest_before - hottest) / dt));
       if (o.stop_temperature > 0.0 && hottest <= limit) {
         res.reached_stop_temperature = true;
         t_stop = t;

@@ -98,8 +98,11 @@ struct ScanOptions {
   bool laser_off = false;
   double stop_temperature = 0.0;  // K; 0: no stop criterion
   double stop_tolerance = 1.0;    // K
+  bool land_on_target = true;     // cooling steps shortened so the hottest particle ends within the tolerance
   double max_time = 0.0;          // s, the dwell (laser_off)
   double max_step_change = 50.0;  // K: implicit cooling steps shrink when a step changes a temperature by more
+  double step_error = 0.0;        // K: local error bound of an implicit cooling step (0: change-limited only)
+  double max_step_growth = 2.0;   // with step_error: a cooling step grows by at most this factor
   std::vector<Vec3> probes;
   double observe_every = 0.0;           // s between observable samples; 0: 1/400 of the scan
   double snapshot_every = 0.0;          // s; 0: none

@@ -681,6 +681,55 @@ TEST(ScanFindings, a_fixed_top_face_cools_the_bed_and_an_adiabatic_one_does_not)
   EXPECT_LT(std::abs(stored_a), 1e-12 * content);
 }
 
+// Implicit cooling steps: a dense column (6 x 6 x 12 cells of 10 µm) at 1000 K on a plate held at 303 K, cooled
+// until its hottest particle is at 473 K (+1 K).
+// - The last steps land on the target: the bed written is at 473–474 K (before, one long last step cooled it
+//   far below the target while the time reported was interpolated back to it).
+// - With a local error bound (step_error) the time to the target converges on the one of a tight bound (0.01 K):
+//   within 1 % at 0.1 K and closer than at 3 K; the steps limited by a 200 K change alone (the print's setting)
+//   are off by more (measured: 10 %), with far fewer steps.
+TEST(ScanFindings, cooling_steps_land_on_the_target_and_their_error_bound_converges) {
+  const double d = 10e-6;
+  auto bed = lattice_bed(6, 6, 12, 0, d);
+  bed.stage = "scan";
+  for (auto& T : bed.particles.temperature) T = 1000.0;
+  const auto m = constant_material(20.0, 500.0);
+  auto cool = [&](double error) {
+    ScanOptions o;
+    o.laser_off = true;
+    o.max_time = 1.0;
+    o.stop_temperature = 473.0;
+    o.evaporation = o.radiation = false;
+    o.faces[4].kind = FaceCondition::Kind::fixed_temperature;
+    o.faces[4].temperature = 303.0;
+    o.max_step_change = 200.0;
+    o.step_error = error;
+    o.scheme = thermal::Scheme::implicit_euler;
+    return scan(bed, dwell_path({0, 0}, 0.0, 1.0), m, o);
+  };
+  auto hottest = [](const ScanResult& r) {
+    const auto& T = r.bed.particles.temperature;
+    return *std::max_element(T.begin(), T.end());
+  };
+  const auto ref = cool(0.01), coarse = cool(3.0), fine = cool(0.1), change_only = cool(0.0);
+  for (const auto* r : {&ref, &coarse, &fine, &change_only}) {
+    ASSERT_TRUE(r->reached_stop_temperature);
+    EXPECT_GE(hottest(*r), 473.0);
+    EXPECT_LE(hottest(*r), 474.0);
+    EXPECT_LT(r->ledger.relative_error(), 1e-9);
+  }
+  const double t_ref = ref.time_to_stop_temperature;
+  std::printf("time to 473 K: bound 0.01 K %.6g s (%zu steps), 0.1 K %+.2f %% (%zu), 3 K %+.2f %% (%zu), 200 K "
+              "change only %+.2f %% (%zu)\n",
+              t_ref, ref.steps, 100 * (fine.time_to_stop_temperature / t_ref - 1), fine.steps,
+              100 * (coarse.time_to_stop_temperature / t_ref - 1), coarse.steps,
+              100 * (change_only.time_to_stop_temperature / t_ref - 1), change_only.steps);
+  EXPECT_LT(rel(fine.time_to_stop_temperature, t_ref), 0.01);
+  EXPECT_LT(rel(fine.time_to_stop_temperature, t_ref), rel(coarse.time_to_stop_temperature, t_ref));
+  EXPECT_GT(rel(change_only.time_to_stop_temperature, t_ref), rel(coarse.time_to_stop_temperature, t_ref));
+  EXPECT_LT(change_only.steps, coarse.steps);
+}
+
 // ---------------------------------------------------------------------------------------------------------------
 // Finding 7: the energy ledger.
 
