@@ -28,6 +28,9 @@ void ThermalOptions::declare(CLI::App& app) {
                  "model lacks (default: the material's calibrated model.melt_conductivity_factor, else 1)");
   add_quantity(app, "--ambient-temperature", ambient_temperature, units::temperature,
                "Temperature of the chamber the surface radiates to");
+  app.add_option("--cg-tolerance", cg_tolerance,
+                 "Relative residual of each implicit solve (the energy ledger closes to round-off at any value)")
+      ->capture_default_str();
 }
 
 void ThermalOptions::apply(stages::ScanOptions& o) const {
@@ -41,6 +44,8 @@ void ThermalOptions::apply(stages::ScanOptions& o) const {
   o.evaporation = evaporation == "on";
   o.radiation = radiation == "on";
   o.ambient_temperature = ambient_temperature;
+  if (!(cg_tolerance > 0.0 && cg_tolerance <= 1e-3)) throw UsageError("--cg-tolerance must lie in (0, 1e-3]");
+  o.cg_tolerance = cg_tolerance;
 }
 
 stages::ScanMaterial ThermalOptions::scan_material(const physics::Material& material) const {

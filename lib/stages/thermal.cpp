@@ -331,11 +331,19 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
   Eigen::VectorXd Hn = Eigen::Map<const Eigen::VectorXd>(H_.data(), static_cast<Eigen::Index>(n));
   Eigen::VectorXd q = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
   if (!Q.empty()) q = Eigen::Map<const Eigen::VectorXd>(Q.data(), static_cast<Eigen::Index>(n));
-  // Iterate: (C^k/dt + L) T* = C^k T^k/dt - (H^k - H^n)/dt + Q + G_b T_b; H^{k+1} = H^k + C^k (T* - T^k).
+  // Iterate: (C^k/dt + L) T* = C^k T^k/dt - (H^k - H^n)/dt + Q + G_b T_b, then the enthalpy from the fluxes of
+  // T*: H^{k+1} = H^n + dt (Q + G_b (T_b - T*) - L T*). That equals H^k + C^k (T* - T^k) when the solve is exact;
+  // written with the fluxes, Σ H^{k+1} - Σ H^n = dt (Σ Q - Σ_b G_b (T*_i - T_b)) holds to round-off whatever the
+  // solve's residual (L's rows sum to zero), so the ledger closes exactly and the residual only moves T* by
+  // about r / (C/dt + G).
   Eigen::VectorXd Tk = Tn, Hk = Hn, Tstar = Tn, C(static_cast<Eigen::Index>(n));
   const bool enthalpy = opt_.latent == Latent::enthalpy;
   const int passes = enthalpy ? opt_.max_iterations : 1;
+  // The matrix's pattern once a step (the off-diagonal conductances and an explicit diagonal); each pass sets the
+  // diagonal C/dt + ΣG.
+  for (std::size_t i = 0; i < n; ++i) off.emplace_back(i, i, 0.0);
   Sparse A(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(n));
+  A.setFromTriplets(off.begin(), off.end());
   ++work_.steps;
   for (int pass = 0; pass < passes; ++pass) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -344,33 +352,44 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
           m * (enthalpy ? props_.enthalpy.slope(Tk[static_cast<Eigen::Index>(i)])
                         : props_.apparent_specific_heat(Tk[static_cast<Eigen::Index>(i)]));
     }
-    std::vector<Eigen::Triplet<double>> trip = off;
-    for (std::size_t i = 0; i < n; ++i) {
-      const auto e = static_cast<Eigen::Index>(i);
-      trip.emplace_back(e, e, C[e] / dt + gsum[e]);
-    }
-    A.setFromTriplets(trip.begin(), trip.end());
+    const Eigen::VectorXd diagonal = C / dt + gsum;
+    A.diagonal() = diagonal;
     Eigen::VectorXd rhs = (C.array() * Tk.array()).matrix() / dt - (Hk - Hn) / dt + q + bath_rhs;
     Eigen::ConjugateGradient<Sparse, Eigen::Lower | Eigen::Upper> cg;
-    cg.setTolerance(opt_.cg_tolerance);
     cg.setMaxIterations(std::max<Eigen::Index>(1000, 10 * static_cast<Eigen::Index>(n)));
     cg.compute(A);
-    Tstar = cg.solveWithGuess(rhs, Tk);
+    // To the relative residual asked for, then tighter (from where it stopped) until the residual moves no
+    // temperature by more than solve_temperature_error (dt |r_i| / C_i: long steps, where C/dt is small, need it).
+    Eigen::VectorXd AT;
+    for (double tol = opt_.cg_tolerance;; tol *= 1e-2) {
+      cg.setTolerance(tol);
+      const Eigen::VectorXd guess = tol == opt_.cg_tolerance ? Tk : Tstar;
+      Tstar = cg.solveWithGuess(rhs, guess);
+      work_.cg_iterations += cg.iterations();
+      if (cg.info() != Eigen::Success) throw Error("implicit thermal step: conjugate gradient did not converge");
+      AT = A * Tstar;
+      const double moved = (dt * (rhs - AT).cwiseAbs().array() / C.array()).maxCoeff();
+      if (moved <= opt_.solve_temperature_error || tol < 1e-15) break;
+    }
     ++work_.passes;
-    work_.cg_iterations += cg.iterations();
-    if (cg.info() != Eigen::Success) throw Error("implicit thermal step: conjugate gradient did not converge");
-    Eigen::VectorXd Hnext = Hk + (C.array() * (Tstar - Tk).array()).matrix();
+    // L T* = (A - diag(C/dt)) T*, the links' and baths' G included (baths through gsum).
+    const Eigen::VectorXd LT = AT - ((C / dt).array() * Tstar.array()).matrix();
+    Eigen::VectorXd Hnext = Hn + dt * (q + bath_rhs - LT);
+    // Converged when the linearisation moves no temperature by more than the tolerance beyond what the solve's
+    // residual r moves it (dt |r_i| / C_i: the flux-booked enthalpy differs from the linear one by dt r).
     double change = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       const auto e = static_cast<Eigen::Index>(i);
-      const double Ti = enthalpy ? props_.enthalpy.temperature(Hnext[e] / net_.heat_mass[i]) : Tstar[e];
-      change = std::max(change, std::abs(Ti - Tstar[e]));
+      const double Ti = enthalpy ? props_.enthalpy.temperature(Hnext[e] / net_.heat_mass[i])
+                                 : Tk[e] + (Hnext[e] - Hk[e]) / C[e];
+      const double solve_error = dt * std::abs(rhs[e] - AT[e]) / C[e];
+      change = std::max(change, std::abs(Ti - Tstar[e]) - solve_error);
       Tk[e] = Ti;
     }
     Hk = Hnext;
     if (change < opt_.iteration_tolerance) break;
   }
-  // Energy booked with the solved T*: Σ(H^{n+1} - H^n) = dt (Σ Q - Σ_b G_b (T*_i - T_b)) up to the CG residual.
+  // Energy booked with the solved T*: Σ(H^{n+1} - H^n) = dt (Σ Q - Σ_b G_b (T*_i - T_b)) to round-off.
   for (std::size_t b = 0; b < net_.bath_particle.size(); ++b) {
     const auto i = static_cast<Eigen::Index>(net_.bath_particle[b]);
     loss_ += dt * Gb[b] * (Tstar[i] - net_.bath_temperature[b]);

@@ -85,7 +85,8 @@ struct SolverOptions {
   Scheme scheme = Scheme::explicit_euler;
   double safety = 0.9;                   // fraction of the explicit stability bound
   double divergence_temperature = 1e5;   // K: above this (or non-finite, or <= 0) the run has diverged
-  double cg_tolerance = 1e-13;           // relative residual of the implicit solve
+  double cg_tolerance = 1e-8;            // relative residual of the implicit solve (the ledger is exact at any)
+  double solve_temperature_error = 1e-3;  // K: ... and tighter until the residual moves no T by more than this
   int max_iterations = 30;               // enthalpy linearisation passes per implicit step
   double iteration_tolerance = 1e-6;     // K
   physics::SurfaceLossModel surface;     // radiation and evaporation from Network::surface_* (off by default)

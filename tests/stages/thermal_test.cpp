@@ -184,6 +184,39 @@ TEST(Thermal, energy_ledger_closes_explicit_and_implicit_with_melting_and_baths)
   }
 }
 
+// The implicit step books the enthalpy from the fluxes of its solution, so the ledger closes to round-off however
+// loosely the linear solve converges: at a relative residual of 1e-4 (the default is 1e-8) the same melting run
+// with baths closes to 1e-11 and its temperatures stay within 0.5 K of the tight solve's.
+// Old code (H^{k+1} = H^k + C (T* − T^k)): the residual went into the ledger (3.4e-5 here).
+TEST(Thermal, implicit_ledger_closes_to_round_off_at_any_solver_tolerance) {
+  const double d = 20e-6, rho = 8000;
+  Network n = lattice(8, 6, 4, d, rho);
+  for (std::uint32_t i = 0; i < 6 * 8; i += 8) n.add_bath(i, 2 * d, 0.0, 303.0);
+  auto props = make_properties([](double T) { return 6.38 + 1.9e-2 * T - 2.45e-6 * T * T; },
+                               [](double T) { return 459.29 + 0.1329 * T; }, steel, 200, 8000, 1.0);
+  std::vector<double> Q(n.size(), 0.0);
+  Q[n.size() - 3] = 0.5;
+  Q[n.size() - 20] = 0.3;
+  std::vector<std::vector<double>> T;
+  for (double tol : {1e-13, 1e-4}) {
+    SolverOptions o;
+    o.scheme = Scheme::implicit_euler;
+    o.cg_tolerance = tol;
+    Solver solver(n, props, std::vector<double>(n.size(), 303.0), o);
+    const double dt = 20 * solver.stable_time_step();
+    for (int i = 0; i < 200; ++i) solver.step(dt, i < 100 ? Q : std::vector<double>{});
+    const double in = solver.source_energy();
+    const double err = std::abs(solver.stored_energy() + solver.boundary_loss() - in) / in;
+    std::printf("implicit ledger at CG tolerance %.0e: %.2e (%ld CG iterations)\n", tol, err,
+                static_cast<long>(solver.implicit_work().cg_iterations));
+    EXPECT_LT(err, 1e-11) << tol;
+    T.push_back(solver.temperature());
+  }
+  double worst = 0.0;
+  for (std::size_t i = 0; i < T[0].size(); ++i) worst = std::max(worst, std::abs(T[0][i] - T[1][i]));
+  EXPECT_LT(worst, 0.5);
+}
+
 TEST(Thermal, explicit_step_above_stability_bound_is_refused) {
   Network n = lattice(3, 3, 3, 20e-6, 8000);
   auto props = constant_properties(20, 500, steel);
