@@ -156,6 +156,7 @@ int main(int argc, char** argv) {
     if (res.distortion_after_release) {
       r["distortion_after_release_m"] = *res.distortion_after_release;
       r["rms_distortion_after_release_m"] = *res.rms_distortion_after_release;
+      r["dropped_at_release"] = res.dropped_at_release;
     }
     r["wall_time_s"] = res.wall_time;
 

@@ -633,6 +633,27 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
         keep.push_back(static_cast<std::uint32_t>(b));
       }
     if (keep.size() < 3) throw Error("--release: the bed holds no part above the substrate");
+    {
+      // What only the plate held (chain ends, pieces of fewer than 8 particles once it is cut away) is loose:
+      // dropped as keep_rigid drops it from the body, so it cannot swing freely in the released part.
+      std::vector<std::array<std::uint32_t, 2>> bonds_of_part;
+      for (const auto& bd : pk.bonds)
+        if (part_of[bd[0]] >= 0 && part_of[bd[1]] >= 0)
+          bonds_of_part.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
+      const auto alive = mechanics::held_particles(keep.size(), bonds_of_part);
+      std::vector<std::size_t> sizes;
+      const auto piece = mechanics::pieces(keep.size(), bonds_of_part, alive, &sizes);
+      std::vector<std::uint32_t> rigid;
+      std::fill(part_of.begin(), part_of.end(), -1);
+      for (std::size_t k = 0; k < keep.size(); ++k)
+        if (alive[k] && sizes[static_cast<std::size_t>(piece[k])] >= 8) {
+          part_of[keep[k]] = static_cast<std::int64_t>(rigid.size());
+          rigid.push_back(keep[k]);
+        }
+      res.dropped_at_release = keep.size() - rigid.size();
+      keep = std::move(rigid);
+      if (keep.size() < 3) throw Error("--release: no rigid piece of the part is left without the plate");
+    }
     std::vector<Vec3> xp;
     std::vector<double> vp, ep(keep.size());
     for (std::size_t k = 0; k < keep.size(); ++k) {

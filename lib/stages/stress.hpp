@@ -75,6 +75,7 @@ struct StressResult {
   double p99_von_mises = 0.0;     // Pa, 99th percentile over the part's particles
   double shape_distortion = 0.0, rms_shape_distortion = 0.0;  // m: the part's displacements, rigid motion removed
   std::optional<double> distortion_after_release, rms_distortion_after_release;  // m, rigid motion removed
+  std::size_t dropped_at_release = 0;  // part particles only the plate held (loose once it is cut away)
   std::vector<StressProfileRow> profile;  // part's stress against height
   double wall_time = 0.0;
 };

@@ -18,8 +18,10 @@ using namespace lpbf;
 namespace {
 
 // A bonded block written as a stage file: consolidated particles whose bonds solidified at 393 K, now at 293 K;
-// with `plate`, its bottom 30 µm is substrate (stress-free at 293 K) that the part shrinks on.
-void write_block(const std::filesystem::path& path, bool plate = false) {
+// with `plate`, its bottom 30 µm is substrate (stress-free at 293 K) that the part shrinks on; with `loose` also,
+// one plate particle bonded to plate particles only is made consolidated (part of the part that only the plate
+// holds).
+void write_block(const std::filesystem::path& path, bool plate = false, bool loose = false) {
   const auto b = stages::bonded_block(
       physics::SizeDistribution::log_normal(20e-6, 25e-6, 30e-6, physics::SizeBasis::number), Vec3(0.3e-3, 0.2e-3, 0.2e-3),
       11);
@@ -35,6 +37,18 @@ void write_block(const std::filesystem::path& path, bool plate = false) {
   for (const auto& bd : b.bonds) {
     f.bonds.pairs.push_back({static_cast<std::int64_t>(bd[0]), static_cast<std::int64_t>(bd[1])});
     f.bonds.solidification_temperature.push_back(393.0);
+  }
+  if (loose) {
+    std::vector<std::uint8_t> touches_part(b.position.size(), 0);
+    for (const auto& bd : b.bonds) {
+      if (f.particles.state[bd[1]] != State::substrate) touches_part[bd[0]] = 1;
+      if (f.particles.state[bd[0]] != State::substrate) touches_part[bd[1]] = 1;
+    }
+    for (std::size_t i = 0; i < b.position.size(); ++i)
+      if (f.particles.state[i] == State::substrate && !touches_part[i]) {
+        f.particles.state[i] = State::consolidated;
+        break;
+      }
   }
   io::write_stage_file(path, f);
 }
@@ -127,6 +141,32 @@ TEST(StressTool, ReleasedFromThePlateThePartSpringsBack) {
   const auto f = io::read_stage_file(dir / "part.vtkhdf");
   for (auto s : f.particles.state) EXPECT_NE(s, State::substrate);
   EXPECT_EQ(j["substrate_particles"].get<int>(), 0);
+}
+
+// A particle of the part that only the plate held is loose once the plate is cut away: it is dropped from the
+// released part, which springs back as the part without it does. (Before: it stayed in the part body with no
+// spring to the part.)
+TEST(StressTool, WhatOnlyThePlateHeldIsDroppedAtRelease) {
+  test::TempDir dir;
+  write_calibration(dir / "cal.json");
+  auto release = [&](const std::string& name, bool loose) {
+    write_block(dir / (name + ".vtkhdf"), true, loose);
+    const auto r = test::run_tool("lpbf-stress", (dir / (name + ".vtkhdf")).string() + " -o " +
+                                                     (dir / (name + ".part.vtkhdf")).string() + " --report " +
+                                                     (dir / (name + ".json")).string() + " --release --calibration " +
+                                                     (dir / "cal.json").string() + " --plasticity none --quiet");
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return read_json(dir / (name + ".json"));
+  };
+  const auto plain = release("plain", false), loose = release("loose", true);
+  // The block's own chain ends that hung on the plate (3 here), and the plate-only particle besides.
+  EXPECT_EQ(loose["dropped_at_release"].get<int>(), plain["dropped_at_release"].get<int>() + 1);
+  const double free_contraction = 15.9e-6 * 100.0 * 0.3e-3;
+  for (const auto* j : {&plain, &loose}) {
+    EXPECT_GT((*j)["distortion_after_release_m"].get<double>(), 0.02 * free_contraction);
+    EXPECT_LT((*j)["distortion_after_release_m"].get<double>(), 2.0 * free_contraction);
+  }
+  EXPECT_EQ(io::read_stage_file(dir / "loose.part.vtkhdf").particles.size(), loose["part_particles"].get<std::size_t>());
 }
 
 TEST(StressTool, BadInputIsRefusedByNameWithoutOutput) {
