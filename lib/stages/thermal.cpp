@@ -180,6 +180,53 @@ void Solver::step(double dt, const std::vector<double>& Q, const Subset* active)
   time_ += dt;
 }
 
+// The enthalpy method's update of one particle: its enthalpy gains e_dt (J), its segment of the h(T) table is walked
+// if h left it, and T and k follow linearly on the segment. Returns T.
+[[gnu::always_inline]] inline double Solver::advance_enthalpy(double& H, double e_dt, double inv_m, std::uint32_t& seg,
+                                                              const Segment* __restrict segs, double& k) {
+  const double h = (H += e_dt) * inv_m;
+  std::uint32_t sg = seg;
+  if (h >= segs[sg].h_hi || h < segs[sg].h_lo) [[unlikely]] {
+    while (h >= segs[sg].h_hi) ++sg;
+    while (h < segs[sg].h_lo) --sg;
+    seg = sg;
+  }
+  const Segment& S = segs[sg];
+  const double T = S.T0 + (h - S.h0) * S.dTdh;
+  k = S.k0 + (T - S.T0) * S.dkdT;
+  return T;
+}
+
+// Surface losses of the explicit step: one backward-Euler Newton step of C dT/dt = -A q(T) per exposed particle from
+// the updated temperature, stable for the stiff evaporation term and without the lag of a loss taken at the start of
+// the step (which lets a fast-heating particle overshoot). Extends the step's temperature range (hi, lo, sum).
+void Solver::surface_losses_explicit(double dt, const Subset* active, double& hi, double& lo, double& sum) {
+  const bool enthalpy = opt_.latent == Latent::enthalpy;
+  auto surface = [&](std::size_t s) {
+    const std::uint32_t i = net_.surface_particle[s];
+    const double C = enthalpy ? net_.heat_mass[i] / segments_[seg_[i]].dTdh
+                              : net_.heat_mass[i] * props_.apparent_specific_heat(T_[i]);
+    const double e = -surface_power(s, dt, C);
+    double Tn;
+    if (enthalpy) {
+      Tn = advance_enthalpy(H_[i], e * dt, inv_mass_[i], seg_[i], segments_.data(), k_[i]);
+    } else {
+      if (e == 0.0) return;
+      Tn = T_[i] + e * dt * inv_mass_[i] / props_.apparent_specific_heat(T_[i]);
+      k_[i] = props_.conductivity(Tn);
+    }
+    T_[i] = Tn;
+    hi = std::max(hi, Tn);
+    lo = std::min(lo, Tn);
+    sum += Tn;
+  };
+  if (active) {
+    for (std::uint32_t s : active->surfaces) surface(s);
+  } else {
+    for (std::size_t s = 0; s < net_.surface_particle.size(); ++s) surface(s);
+  }
+}
+
 void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset* active) {
   double* __restrict T = T_.data();
   double* __restrict k = k_.data();
@@ -211,19 +258,10 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
   // The divergence check runs once after the loop (no branch per particle); the sum catches NaN.
   double t_hi = 0.0, t_lo = limit, t_sum = 0.0;
   // New temperature of particle i after it gained the energy e dt (J).
-  auto apply = [&](std::size_t i, double e) {
+  auto apply = [&](std::size_t i, double e) __attribute__((always_inline)) {
     double Tn;
     if (enthalpy) {
-      const double h = (H[i] += e * dt) * inv_m[i];
-      std::uint32_t sg = segi[i];
-      if (h >= segs[sg].h_hi || h < segs[sg].h_lo) [[unlikely]] {
-        while (h >= segs[sg].h_hi) ++sg;
-        while (h < segs[sg].h_lo) --sg;
-        segi[i] = sg;
-      }
-      const Segment& S = segs[sg];
-      Tn = S.T0 + (h - S.h0) * S.dTdh;
-      k[i] = S.k0 + (Tn - S.T0) * S.dkdT;
+      Tn = advance_enthalpy(H[i], e * dt, inv_m[i], segi[i], segs, k[i]);
     } else {
       if (e == 0.0) return;
       Tn = T[i] + e * dt * inv_m[i] / props_.apparent_specific_heat(T[i]);
@@ -235,7 +273,7 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
     t_sum += Tn;
   };
   // ... from its accumulated power e (W) and its source.
-  auto update = [&](std::size_t i, double e) {
+  auto update = [&](std::size_t i, double e) __attribute__((always_inline)) {
     if (q) {
       e += q[i];
       source += q[i];
@@ -280,22 +318,10 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
       update(i, e);
     }
   }
-  // Surface losses after the conduction update (operator splitting): one backward-Euler Newton step of
-  // C dT/dt = -A q(T) from the updated temperature, stable for the stiff evaporation term and without the lag of
-  // a loss taken at the start of the step (which lets a fast-heating particle overshoot).
-  if (opt_.surface.emissivity > 0.0 || opt_.surface.evaporation) {
-    auto surface = [&](std::size_t s) {
-      const std::uint32_t i = net_.surface_particle[s];
-      const double C = enthalpy ? net_.heat_mass[i] / segs[segi[i]].dTdh
-                                : net_.heat_mass[i] * props_.apparent_specific_heat(T[i]);
-      apply(i, -surface_power(s, dt, C));
-    };
-    if (active) {
-      for (std::uint32_t s : active->surfaces) surface(s);
-    } else {
-      for (std::size_t s = 0; s < net_.surface_particle.size(); ++s) surface(s);
-    }
-  }
+  // Surface losses after the conduction update (operator splitting), in a function of their own: inlined here,
+  // their opaque call per particle kept the conduction loop's accumulators in memory and cost it 30 %
+  // (bench/conduction_bench: 2.7 against 2.05 ns a contact).
+  if (opt_.surface.emissivity > 0.0 || opt_.surface.evaporation) surface_losses_explicit(dt, active, t_hi, t_lo, t_sum);
   if (!(t_hi < limit && t_lo > 0.0 && std::isfinite(t_sum))) {
     for (std::size_t i = 0; i < T_.size(); ++i)
       if (!(T_[i] > 0.0 && T_[i] < limit)) diverged(i, T_[i]);

@@ -133,6 +133,7 @@ class Solver {
 
  private:
   void step_explicit(double dt, const std::vector<double>& Q, const Subset* active);
+  void surface_losses_explicit(double dt, const Subset* active, double& hi, double& lo, double& sum);
   void step_implicit(double dt, const std::vector<double>& Q);
   [[noreturn]] void diverged(std::size_t i, double value) const;
 
@@ -146,6 +147,8 @@ class Solver {
     double h_lo, h_hi;  // walk bounds (infinite at the ends: extrapolation)
     double h0, T0, dTdh, k0, dkdT;
   };
+  static double advance_enthalpy(double& H, double e_dt, double inv_m, std::uint32_t& seg, const Segment* segs,
+                                 double& k);
   std::vector<Segment> segments_;
   std::vector<std::uint32_t> seg_;
   std::vector<double> inv_mass_;
