@@ -47,6 +47,7 @@ TEST(PrintStages, cool_reaches_the_target_and_conserves_energy) {
   const auto j = read_json(report);
   EXPECT_TRUE(j["reached_target"].get<bool>());
   EXPECT_LE(j["final_max_temperature_K"].get<double>(), 473.0 + 1.0);
+  EXPECT_GE(j["final_max_temperature_K"].get<double>(), 473.0);  // the last steps land on the target, not below
   EXPECT_GT(j["time_to_target_s"].get<double>(), 0.0);
   EXPECT_LE(j["time_to_target_s"].get<double>(), j["simulated_time_s"].get<double>());
   // Energy: what the bed lost is what left through the plate (closed to round-off, stated 1e-9).
@@ -75,6 +76,18 @@ TEST(PrintStages, cool_without_a_heat_sink_fails_cleanly) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("did not cool to 304 K"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(cooled));
+}
+
+TEST(PrintStages, cool_refuses_solver_options_out_of_range_without_output) {
+  SmallPrint s;
+  const auto cooled = s.dir / "bad.vtkhdf";
+  for (const std::string bad : {"--cg-tolerance 0", "--cg-tolerance 0.5", "--step-error -1K", "--max-step-growth 1",
+                                "--max-step-growth 20"}) {
+    const auto r = run_tool("lpbf-cool", q(s.scanned) + " -o " + q(cooled) + " " + bad + " --quiet");
+    EXPECT_EQ(r.exit_code, 2) << bad << ": " << r.err;
+    EXPECT_NE(r.err.find(bad.substr(0, bad.find(' '))), std::string::npos) << bad << ": " << r.err;
+    EXPECT_FALSE(fs::exists(cooled)) << bad;
+  }
 }
 
 TEST(PrintStages, stages_refuse_files_from_the_wrong_point_of_the_workflow) {
