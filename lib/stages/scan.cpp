@@ -154,21 +154,34 @@ void check_path_inside(const std::vector<Segment>& segs, const Vec3& blo, const 
                       fmt(blo.y()) + ", " + fmt(bhi.y()) + "] m");
 }
 
-// The length of the next implicit cooling step. Without an error bound (step_error 0): grow by 1.25 a step while
-// no temperature moves by more than max_step_change in one, halve when one does. With one: the local error of
-// the backward-Euler step is estimated from its distance to the explicit predictor of the step before (Milne's
-// device: predictor and corrector of the same order, Hairer, Nørsett & Wanner 1993, Solving ODEs I, §III.5),
-// err = max_i dt/(dt + dt_prev) |T_i − (T_i,prev + dt · rate_i,prev)| ≈ ½ dt² |T''|, and the next step is
-// dt · 0.9 √(step_error / err), between 0.5 and max_step_growth times this one, and halved past max_step_change.
+// The implicit cooling steps (laser off): their length, and when the bed reaches its target.
+// - Without an error bound (step_error 0): grow by 1.25 a step while no temperature moves by more than
+//   max_step_change in one, halve when one does.
+// - With one: the local error of the backward-Euler step is estimated from its distance to the explicit predictor of
+//   the step before (Milne's device: predictor and corrector of the same order, Hairer, Nørsett & Wanner 1993,
+//   Solving ODEs I, §III.5), err = max_i dt/(dt + dt_prev) |T_i − (T_i,prev + dt · rate_i,prev)| ≈ ½ dt² |T''|, and
+//   the next step is dt · 0.9 √(step_error / err), between 0.5 and max_step_growth times this one, and halved past
+//   max_step_change.
+// - Near a target the next step is cut to what the hottest particle's last rate needs to reach half the tolerance
+//   above it (its cooling slows, so the rate over-estimates it and the steps approach from above): the bed written
+//   is at the target, not below it.
 class CoolingSteps {
  public:
-  CoolingSteps(double cap, const ScanOptions& o) : cap_(cap), o_(o) {}
-  // After a step of length dt (planned: `planned`) from `before` to `after` whose largest change was `change`.
-  double next(double dt, double planned, double change, const std::vector<double>& before,
-              const std::vector<double>& after) {
+  CoolingSteps(double first, double cap, const ScanOptions& o) : dt_(first), cap_(cap), o_(o) {}
+  double next() const { return dt_; }
+  // After a step of length dt ending at time t, from `before` to `after`: sizes the next step, and returns the time
+  // the hottest particle crossed target + tolerance when it did in this step (interpolated within it).
+  std::optional<double> after_step(double t, double dt, const std::vector<double>& before,
+                                   const std::vector<double>& after) {
+    const std::size_t n = after.size();
+    double change = 0.0, hottest = 0.0, hottest_before = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      change = std::max(change, std::abs(after[i] - before[i]));
+      hottest = std::max(hottest, after[i]);
+      hottest_before = std::max(hottest_before, before[i]);
+    }
     double factor = 1.25;
     if (o_.step_error > 0.0) {
-      const std::size_t n = after.size();
       if (rate_.size() == n) {
         double err = 0.0;
         const double w = dt / (dt + dt_prev_);
@@ -182,11 +195,21 @@ class CoolingSteps {
       dt_prev_ = dt;
     }
     if (change > o_.max_step_change) factor = std::min(factor, 0.5);
-    return std::min(factor * planned, cap_);
+    dt_ = std::min(factor * dt_, cap_);
+    if (!(o_.stop_temperature > 0.0)) return std::nullopt;
+    const double limit = o_.stop_temperature + o_.stop_tolerance;
+    if (hottest <= limit) {
+      const double u =
+          hottest_before > hottest ? std::clamp((hottest_before - limit) / (hottest_before - hottest), 0.0, 1.0) : 1.0;
+      return t - dt + u * dt;
+    }
+    if (o_.land_on_target && hottest_before > hottest)
+      dt_ = std::min(dt_, (hottest - (o_.stop_temperature + 0.5 * o_.stop_tolerance)) / ((hottest_before - hottest) / dt));
+    return std::nullopt;
   }
 
  private:
-  double cap_;
+  double dt_, cap_;
   const ScanOptions& o_;
   std::vector<double> rate_;
   double dt_prev_ = 0.0;
@@ -700,8 +723,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   Scatter scatter;
   observe(0.0, segs.front().from, 0.0);
   // Cooling: implicit steps start at 50 explicit bounds, capped at 1/50 of the dwell (CoolingSteps).
-  double cooling_dt = 50.0 * solver.stable_time_step();
-  CoolingSteps cooling_steps(std::max(cooling_dt, t_end / 50.0), o);
+  CoolingSteps cooling(50.0 * solver.stable_time_step(), std::max(50.0 * solver.stable_time_step(), t_end / 50.0), o);
   std::vector<double> before;
   std::vector<std::uint32_t> all_indices;
   if (!active) {
@@ -726,7 +748,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     } else if (o.time_step > 0.0) {
       dt_max = o.time_step;
     } else {
-      dt_max = o.laser_off ? cooling_dt : exposing ? std::min(resolve, 50.0 * explicit_bound) : 200.0 * explicit_bound;
+      dt_max = o.laser_off ? cooling.next() : exposing ? std::min(resolve, 50.0 * explicit_bound) : 200.0 * explicit_bound;
     }
     double dt = std::min(dt_max, seg_end - t);
     // A sliver left before the segment's end: split the rest into two steps rather than stretch this one past dt_max.
@@ -756,30 +778,12 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     res.powder_share += absorbed.powder_share * absorbed.delivered * dt;
     t += dt;
     ++res.steps;
-    if (o.laser_off) {
-      double change = 0.0, hottest = 0.0, hottest_before = 0.0;
-      for (std::size_t i = 0; i < n; ++i) {
-        change = std::max(change, std::abs(solver.temperature()[i] - before[i]));
-        hottest = std::max(hottest, solver.temperature()[i]);
-        hottest_before = std::max(hottest_before, before[i]);
-      }
-      cooling_dt = cooling_steps.next(dt, cooling_dt, change, before, solver.temperature());
-      const double limit = o.stop_temperature + o.stop_tolerance;
-      // Land on the target: the next step no longer than the hottest particle's last rate needs to reach half the
-      // tolerance above it (its cooling slows, so the rate over-estimates it and the steps approach from above).
-      if (o.stop_temperature > 0.0 && o.land_on_target && hottest > limit && hottest_before > hottest)
-        cooling_dt = std::min(cooling_dt, (hottest - (o.stop_temperature + 0.5 * o.stop_tolerance)) /
-                                              ((hottest_before - hottest) / dt));
-      if (o.stop_temperature > 0.0 && hottest <= limit) {
+    if (o.laser_off)
+      if (const auto crossed = cooling.after_step(t, dt, before, solver.temperature())) {
         res.reached_stop_temperature = true;
         t_stop = t;
-        // The time the hottest particle crossed the target, interpolated within the last (possibly long) step.
-        const double u = hottest_before > hottest
-                             ? std::clamp((hottest_before - limit) / (hottest_before - hottest), 0.0, 1.0)
-                             : 1.0;
-        res.time_to_stop_temperature = t - dt + u * dt;
+        res.time_to_stop_temperature = *crossed;
       }
-    }
 
     // States, bonds, track peaks.
     const auto& updated = active ? active->subset().particles : all_indices;
