@@ -203,7 +203,7 @@ class CoolingSteps {
           hottest_before > hottest ? std::clamp((hottest_before - limit) / (hottest_before - hottest), 0.0, 1.0) : 1.0;
       return t - dt + u * dt;
     }
-    if (o_.land_on_target && hottest_before > hottest)
+    if (hottest_before > hottest)
       dt_ = std::min(dt_, (hottest - (o_.stop_temperature + 0.5 * o_.stop_tolerance)) / ((hottest_before - hottest) / dt));
     return std::nullopt;
   }

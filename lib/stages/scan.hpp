@@ -98,7 +98,6 @@ struct ScanOptions {
   bool laser_off = false;
   double stop_temperature = 0.0;  // K; 0: no stop criterion
   double stop_tolerance = 1.0;    // K
-  bool land_on_target = true;     // cooling steps shortened so the hottest particle ends within the tolerance
   double max_time = 0.0;          // s, the dwell (laser_off)
   double max_step_change = 50.0;  // K: implicit cooling steps shrink when a step changes a temperature by more
   double cg_tolerance = 1e-8;      // relative residual of each implicit solve (thermal::SolverOptions)
