@@ -180,21 +180,30 @@ void Solver::step(double dt, const std::vector<double>& Q, const Subset* active)
   time_ += dt;
 }
 
-// The enthalpy method's update of one particle: its enthalpy gains e_dt (J), its segment of the h(T) table is walked
-// if h left it, and T and k follow linearly on the segment. Returns T.
-[[gnu::always_inline]] inline double Solver::advance_enthalpy(double& H, double e_dt, double inv_m, std::uint32_t& seg,
-                                                              const Segment* __restrict segs, double& k) {
-  const double h = (H += e_dt) * inv_m;
-  std::uint32_t sg = seg;
+// New temperature of particle i after it gained the energy e_dt (J), and its conductivity: with the enthalpy
+// method its enthalpy gains e_dt, its segment of the h(T) table is walked if h left it, and T and k follow linearly
+// on the segment; with the apparent heat capacity T gains e_dt / (m c_app(T)).
+[[gnu::always_inline]] inline double Solver::advance(std::size_t i, double e_dt, bool enthalpy, double* __restrict T,
+                                                     double* __restrict k, double* __restrict H,
+                                                     std::uint32_t* __restrict seg, const Segment* __restrict segs,
+                                                     const double* __restrict inv_m) const {
+  if (!enthalpy) {
+    if (e_dt == 0.0) return T[i];
+    const double Tn = T[i] + e_dt * inv_m[i] / props_.apparent_specific_heat(T[i]);
+    k[i] = props_.conductivity(Tn);
+    return Tn;
+  }
+  const double h = (H[i] += e_dt) * inv_m[i];
+  std::uint32_t sg = seg[i];
   if (h >= segs[sg].h_hi || h < segs[sg].h_lo) [[unlikely]] {
     while (h >= segs[sg].h_hi) ++sg;
     while (h < segs[sg].h_lo) --sg;
-    seg = sg;
+    seg[i] = sg;
   }
   const Segment& S = segs[sg];
-  const double T = S.T0 + (h - S.h0) * S.dTdh;
-  k = S.k0 + (T - S.T0) * S.dkdT;
-  return T;
+  const double Tn = S.T0 + (h - S.h0) * S.dTdh;
+  k[i] = S.k0 + (Tn - S.T0) * S.dkdT;
+  return Tn;
 }
 
 // Surface losses of the explicit step: one backward-Euler Newton step of C dT/dt = -A q(T) per exposed particle from
@@ -206,15 +215,8 @@ void Solver::surface_losses_explicit(double dt, const Subset* active, double& hi
     const std::uint32_t i = net_.surface_particle[s];
     const double C = enthalpy ? net_.heat_mass[i] / segments_[seg_[i]].dTdh
                               : net_.heat_mass[i] * props_.apparent_specific_heat(T_[i]);
-    const double e = -surface_power(s, dt, C);
-    double Tn;
-    if (enthalpy) {
-      Tn = advance_enthalpy(H_[i], e * dt, inv_mass_[i], seg_[i], segments_.data(), k_[i]);
-    } else {
-      if (e == 0.0) return;
-      Tn = T_[i] + e * dt * inv_mass_[i] / props_.apparent_specific_heat(T_[i]);
-      k_[i] = props_.conductivity(Tn);
-    }
+    const double Tn = advance(i, -surface_power(s, dt, C) * dt, enthalpy, T_.data(), k_.data(), H_.data(),
+                              seg_.data(), segments_.data(), inv_mass_.data());
     T_[i] = Tn;
     hi = std::max(hi, Tn);
     lo = std::min(lo, Tn);
@@ -259,14 +261,7 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
   double t_hi = 0.0, t_lo = limit, t_sum = 0.0;
   // New temperature of particle i after it gained the energy e dt (J).
   auto apply = [&](std::size_t i, double e) __attribute__((always_inline)) {
-    double Tn;
-    if (enthalpy) {
-      Tn = advance_enthalpy(H[i], e * dt, inv_m[i], segi[i], segs, k[i]);
-    } else {
-      if (e == 0.0) return;
-      Tn = T[i] + e * dt * inv_m[i] / props_.apparent_specific_heat(T[i]);
-      k[i] = props_.conductivity(Tn);
-    }
+    const double Tn = advance(i, e * dt, enthalpy, T, k, H, segi, segs, inv_m);
     T[i] = Tn;
     t_hi = std::max(t_hi, Tn);
     t_lo = std::min(t_lo, Tn);

@@ -147,8 +147,8 @@ class Solver {
     double h_lo, h_hi;  // walk bounds (infinite at the ends: extrapolation)
     double h0, T0, dTdh, k0, dkdT;
   };
-  static double advance_enthalpy(double& H, double e_dt, double inv_m, std::uint32_t& seg, const Segment* segs,
-                                 double& k);
+  double advance(std::size_t i, double e_dt, bool enthalpy, double* T, double* k, double* H, std::uint32_t* seg,
+                 const Segment* segs, const double* inv_m) const;
   std::vector<Segment> segments_;
   std::vector<std::uint32_t> seg_;
   std::vector<double> inv_mass_;
