@@ -124,26 +124,44 @@ Pick pick_body(const io::StageFile& bed, double margin) {
   return pk;
 }
 
-// Keeps the rigid part of the body: drops, repeatedly, particles held by fewer than three springs (chain ends,
-// dimers: a central-force network leaves them free to swing) and pieces of fewer than `min_piece` particles.
-// Each remaining piece is numbered (pk.piece); those holding none of the lowest particles float (on powder, in a
-// print whose first layer did not fuse to the plate) and get supports of their own. Returns the particles dropped.
-std::size_t keep_rigid(Pick& pk, std::size_t min_piece) {
-  const std::size_t n = pk.index.size();
-  const auto alive = mechanics::held_particles(n, pk.bonds);
+// The smallest piece the body keeps: below it a bonded cluster is taken as loose powder stuck to the part.
+constexpr std::size_t min_rigid_piece = 8;
+
+// The rigid particles of a bond graph: those a central-force network holds (repeatedly dropping particles with
+// fewer than three one- or two-bond neighbours: chain ends, dimers free to swing) in pieces of at least
+// min_rigid_piece particles. Per particle its piece, numbered among the rigid ones, or -1; `count`: the pieces.
+std::vector<std::int32_t> rigid_pieces(std::size_t n, const std::vector<std::array<std::uint32_t, 2>>& bonds,
+                                       std::int32_t* count) {
+  const auto alive = mechanics::held_particles(n, bonds);
   std::vector<std::size_t> piece_size;
-  const auto piece = mechanics::pieces(n, pk.bonds, alive, &piece_size);
-  std::vector<std::int64_t> new_of(n, -1), renumber(piece_size.size(), -1);
-  Pick out;
+  const auto piece = mechanics::pieces(n, bonds, alive, &piece_size);
+  std::vector<std::int32_t> renumber(piece_size.size(), -1), out(n, -1);
   std::int32_t pieces = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    if (!alive[i] || piece_size[static_cast<std::size_t>(piece[i])] < min_piece) continue;
+    if (!alive[i] || piece_size[static_cast<std::size_t>(piece[i])] < min_rigid_piece) continue;
     auto& r = renumber[static_cast<std::size_t>(piece[i])];
     if (r < 0) r = pieces++;
+    out[i] = r;
+  }
+  if (count) *count = pieces;
+  return out;
+}
+
+// Keeps the rigid part of the body (rigid_pieces). Each remaining piece is numbered (pk.piece); those holding none
+// of the lowest particles float (on powder, in a print whose first layer did not fuse to the plate) and get
+// supports of their own. Returns the particles dropped.
+std::size_t keep_rigid(Pick& pk) {
+  const std::size_t n = pk.index.size();
+  std::int32_t pieces = 0;
+  const auto rigid = rigid_pieces(n, pk.bonds, &pieces);
+  std::vector<std::int64_t> new_of(n, -1);
+  Pick out;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (rigid[i] < 0) continue;
     new_of[i] = static_cast<std::int64_t>(out.index.size());
     out.index.push_back(pk.index[i]);
     out.bond_temperature.push_back(pk.bond_temperature[i]);
-    out.piece.push_back(static_cast<std::int32_t>(r));
+    out.piece.push_back(rigid[i]);
   }
   out.pieces = pieces;
   for (std::size_t b = 0; b < pk.bonds.size(); ++b) {
@@ -446,7 +464,7 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   const Particles& p = bed.particles;
   StressResult res;
   Pick pk = pick_body(bed, o.substrate_margin);
-  res.dropped_particles = keep_rigid(pk, 8);
+  res.dropped_particles = keep_rigid(pk);
   const std::size_t nb = pk.index.size();
   std::vector<Vec3> x(nb);
   std::vector<double> diam;
@@ -634,19 +652,17 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
       }
     if (keep.size() < 3) throw Error("--release: the bed holds no part above the substrate");
     {
-      // What only the plate held (chain ends, pieces of fewer than 8 particles once it is cut away) is loose:
-      // dropped as keep_rigid drops it from the body, so it cannot swing freely in the released part.
+      // What only the plate held (chain ends, pieces too small once it is cut away) is loose: dropped as
+      // keep_rigid drops it from the body, so it cannot swing freely in the released part.
       std::vector<std::array<std::uint32_t, 2>> bonds_of_part;
       for (const auto& bd : pk.bonds)
         if (part_of[bd[0]] >= 0 && part_of[bd[1]] >= 0)
           bonds_of_part.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
-      const auto alive = mechanics::held_particles(keep.size(), bonds_of_part);
-      std::vector<std::size_t> sizes;
-      const auto piece = mechanics::pieces(keep.size(), bonds_of_part, alive, &sizes);
+      const auto held = rigid_pieces(keep.size(), bonds_of_part, nullptr);
       std::vector<std::uint32_t> rigid;
       std::fill(part_of.begin(), part_of.end(), -1);
       for (std::size_t k = 0; k < keep.size(); ++k)
-        if (alive[k] && sizes[static_cast<std::size_t>(piece[k])] >= 8) {
+        if (held[k] >= 0) {
           part_of[keep[k]] = static_cast<std::int64_t>(rigid.size());
           rigid.push_back(keep[k]);
         }
