@@ -373,8 +373,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
           m * (enthalpy ? props_.enthalpy.slope(Tk[static_cast<Eigen::Index>(i)])
                         : props_.apparent_specific_heat(Tk[static_cast<Eigen::Index>(i)]));
     }
-    const Eigen::VectorXd diagonal = C / dt + gsum;
-    A.diagonal() = diagonal;
+    A.diagonal() = C / dt + gsum;
     Eigen::VectorXd rhs = (C.array() * Tk.array()).matrix() / dt - (Hk - Hn) / dt + q + bath_rhs;
     Eigen::ConjugateGradient<Sparse, Eigen::Lower | Eigen::Upper> cg;
     cg.setMaxIterations(std::max<Eigen::Index>(1000, 10 * static_cast<Eigen::Index>(n)));
@@ -382,6 +381,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
     // To the relative residual asked for, then tighter (from where it stopped) until the residual moves no
     // temperature by more than solve_temperature_error (dt |r_i| / C_i: long steps, where C/dt is small, need it).
     Eigen::VectorXd AT;
+    Eigen::ArrayXd solve_error;  // dt |r_i| / C_i, K
     for (double tol = opt_.cg_tolerance;; tol *= 1e-2) {
       cg.setTolerance(tol);
       const Eigen::VectorXd guess = tol == opt_.cg_tolerance ? Tk : Tstar;
@@ -389,8 +389,8 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
       work_.cg_iterations += cg.iterations();
       if (cg.info() != Eigen::Success) throw Error("implicit thermal step: conjugate gradient did not converge");
       AT = A * Tstar;
-      const double moved = (dt * (rhs - AT).cwiseAbs().array() / C.array()).maxCoeff();
-      if (moved <= opt_.solve_temperature_error || tol < 1e-15) break;
+      solve_error = dt * (rhs - AT).cwiseAbs().array() / C.array();
+      if (solve_error.maxCoeff() <= opt_.solve_temperature_error || tol < 1e-15) break;
     }
     ++work_.passes;
     // L T* = (A - diag(C/dt)) T*, the links' and baths' G included (baths through gsum).
@@ -403,8 +403,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
       const auto e = static_cast<Eigen::Index>(i);
       const double Ti = enthalpy ? props_.enthalpy.temperature(Hnext[e] / net_.heat_mass[i])
                                  : Tk[e] + (Hnext[e] - Hk[e]) / C[e];
-      const double solve_error = dt * std::abs(rhs[e] - AT[e]) / C[e];
-      change = std::max(change, std::abs(Ti - Tstar[e]) - solve_error);
+      change = std::max(change, std::abs(Ti - Tstar[e]) - solve_error[e]);
       Tk[e] = Ti;
     }
     Hk = Hnext;
