@@ -53,6 +53,4 @@ if(LPBF_BUILD_TESTS)
 endif()
 
 option(LPBF_BUILD_BENCHMARKS "Build the Google Benchmark kernels in bench/" OFF)
-if(LPBF_BUILD_BENCHMARKS)
-  add_subdirectory(bench)
-endif()
+add_subdirectory(bench)  # the workflows' programs always; the kernels with LPBF_BUILD_BENCHMARKS

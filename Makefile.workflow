@@ -7,6 +7,7 @@
 #   make -f Makefile.workflow reference  the paper's reference problem (a single track, 45 W; R = 60 µm, with and
 #                                        without evaporation)
 #   make -f Makefile.workflow validation the slow validation tests
+#   make -f Makefile.workflow tradeoff   the trade-off atlas (speed against accuracy) -> docs/figures/
 #   make -f Makefile.workflow clean      remove runs/ (distclean: also build/)
 # Stages are separate programs in build/bin that exchange HDF5 stage files; pipelines/*.mk hold the rules.
 .DEFAULT_GOAL := print
@@ -41,7 +42,8 @@ validation: build
 #   reference-diameter the same with the spot size read as a diameter (R = 30 µm)
 #   tracks       single tracks against measured melt pools (tracks.mk; make -j) -> runs/tracks/ (tracks-calibrate first)
 #   stress-validation the stress stage against closed forms and CalculiX (stress.mk) -> runs/stress-validation/
-WORKFLOWS := print sweep reference reference-radius reference-diameter tracks stress-validation
+#   tradeoff     the trade-off atlas: stability map, cost against error (tradeoff.mk) -> docs/figures/
+WORKFLOWS := print sweep reference reference-radius reference-diameter tracks stress-validation tradeoff
 .PHONY: $(WORKFLOWS)
 $(WORKFLOWS): build
 	$(MAKE) -f $(firstword $(MAKEFILE_LIST)) $@-run

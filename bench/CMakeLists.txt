@@ -1,5 +1,12 @@
-# Benchmarks and accuracy programs (cmake -DLPBF_BUILD_BENCHMARKS=ON); results in docs/BENCHMARKS.md.
-# Google Benchmark kernels: conduction_bench, pathio_bench. Plain programs (own main): the rest.
+# Benchmarks and accuracy programs; results in docs/BENCHMARKS.md. Always built: the programs the workflows run
+# (stability_map: `make -f Makefile.workflow tradeoff`). With -DLPBF_BUILD_BENCHMARKS=ON also the Google
+# Benchmark kernels (conduction_bench, pathio_bench) and the plain programs (own main) after them.
+add_executable(stability_map stability_map.cpp)
+target_link_libraries(stability_map PRIVATE lpbf)
+set_target_properties(stability_map PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+if(NOT LPBF_BUILD_BENCHMARKS)
+  return()
+endif()
 find_package(benchmark REQUIRED)
 foreach(name conduction_bench pathio_bench)
   add_executable(${name} ${name}.cpp)
