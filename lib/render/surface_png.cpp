@@ -23,19 +23,31 @@ namespace {
 
 using RGB = std::array<unsigned char, 3>;
 
-// A rainbow scale (blue - cyan - green - yellow - red), as in the FEM figures the paper compares with.
+// Inferno (matplotlib's perceptually uniform map, van der Walt & Smith 2015; sampled every 0.1): black - purple -
+// orange - pale yellow, monotone in lightness, so a grey print and colour-blind readers keep the order.
 RGB colour(double u) {
+  static const unsigned char stops[11][3] = {{0, 0, 4},      {22, 11, 57},   {66, 10, 104},  {106, 23, 110},
+                                             {147, 38, 103}, {188, 55, 84},  {221, 81, 58},  {243, 120, 25},
+                                             {252, 165, 10}, {246, 215, 70}, {252, 255, 164}};
   u = std::clamp(u, 0.0, 1.0);
-  static const double stops[][3] = {{0.05, 0.0, 0.45}, {0.0, 0.35, 1.0}, {0.0, 0.9, 1.0},
-                                    {0.1, 0.85, 0.1}, {1.0, 0.95, 0.0}, {1.0, 0.45, 0.0}, {0.75, 0.0, 0.0}};
-  const double x = u * 6.0;
-  const int k = std::min(5, static_cast<int>(x));
+  const double x = u * 10.0;
+  const int k = std::min(9, static_cast<int>(x));
   const double f = x - k;
   RGB c;
   for (int i = 0; i < 3; ++i)
     c[static_cast<std::size_t>(i)] =
-        static_cast<unsigned char>(255.0 * (stops[k][i] + f * (stops[k + 1][i] - stops[k][i])) + 0.5);
+        static_cast<unsigned char>(stops[k][i] + f * (stops[k + 1][i] - stops[k][i]) + 0.5);
   return c;
+}
+
+// The scale bar's length: 1, 2 or 5 × 10^k µm, the largest at most a fifth of the map's width.
+double scale_bar_length(double map_width) {
+  const double target = map_width / 5.0;
+  double best = 1e-6;
+  for (double decade = 1e-6; decade <= 1.0; decade *= 10.0)
+    for (double m : {1.0, 2.0, 5.0})
+      if (m * decade <= target) best = m * decade;
+  return best;
 }
 
 // 3x5 bitmap digits, '.', '-', 'K', ' ' for the colour bar labels.
@@ -55,6 +67,7 @@ const char* glyph(char ch) {
     case '-': return "000000111000000";
     case 'K': return "101110100110101";
     case 'm': return "000000111111101";
+    case 'u': return "000000101101111";
     default: return "000000000000000";
   }
 }
@@ -127,25 +140,25 @@ void write_surface_temperature_png(const std::filesystem::path& path, const Part
       }
     if (!(tmax > tmin)) tmax = tmin + 1.0;
   }
-  const int margin = 12, bar_w = 24, label_w = 90;
-  const int W = mw + 2 * margin + bar_w + label_w, H = std::max(mh, 160) + 2 * margin;
+  const int margin = 12, bar_w = 24, label_w = 90, scale_row = 16;
+  const int W = mw + 2 * margin + bar_w + label_w, H = std::max(mh, 160) + 2 * margin + scale_row;
   Canvas cv(W, H);
   // Map; y up in the bed is up in the picture.
   for (int j = 0; j < mh; ++j)
     for (int k = 0; k < mw; ++k) {
       const double t = temp[static_cast<std::size_t>(j) * mw + k];
-      RGB c = std::isfinite(t) ? colour((t - tmin) / (tmax - tmin)) : RGB{40, 40, 40};
+      RGB c = std::isfinite(t) ? colour((t - tmin) / (tmax - tmin)) : RGB{150, 150, 150};  // no particle: grey
       if (o.melt_contour > 0.0 && std::isfinite(t) && k + 1 < mw && j + 1 < mh) {
         const double tr = temp[static_cast<std::size_t>(j) * mw + k + 1];
         const double tu = temp[static_cast<std::size_t>(j + 1) * mw + k];
         if ((std::isfinite(tr) && (t >= o.melt_contour) != (tr >= o.melt_contour)) ||
             (std::isfinite(tu) && (t >= o.melt_contour) != (tu >= o.melt_contour)))
-          c = RGB{255, 255, 255};
+          c = RGB{0, 200, 255};  // cyan: apart from every colour of the map
       }
       cv.set(margin + k, margin + (mh - 1 - j), c);
     }
   // Colour bar with five labelled ticks.
-  const int bx = mw + 2 * margin, bh = H - 2 * margin;
+  const int bx = mw + 2 * margin, bh = H - 2 * margin - scale_row;
   for (int y = 0; y < bh; ++y) {
     const RGB c = colour(1.0 - static_cast<double>(y) / (bh - 1));
     for (int x = 0; x < bar_w; ++x) cv.set(bx + x, margin + y, c);
@@ -158,12 +171,17 @@ void write_surface_temperature_png(const std::filesystem::path& path, const Part
     std::snprintf(buf, sizeof buf, "%.0fK", value);
     cv.text(bx + bar_w + 8, std::clamp(y - 5, 0, H - 10), buf, 2, RGB{0, 0, 0});
   }
-  // Scale: 0.1 mm bar under the map's lower left corner if it fits.
-  const int bar_px = static_cast<int>(1e-4 / px);
-  if (bar_px > 10 && bar_px < mw) {
-    for (int x = 0; x < bar_px; ++x)
-      for (int y = 0; y < 3; ++y) cv.set(margin + x, margin + mh + 3 + y, RGB{0, 0, 0});
-  }
+  // Scale bar under the map's lower left corner, labelled with its length.
+  const double bar_m = scale_bar_length(lx);
+  const int bar_px = static_cast<int>(std::lround(bar_m / px));
+  for (int x = 0; x < bar_px; ++x)
+    for (int y = 0; y < 3; ++y) cv.set(margin + x, margin + mh + 6 + y, RGB{0, 0, 0});
+  char label[32];
+  if (bar_m >= 1e-3)
+    std::snprintf(label, sizeof label, "%gmm", bar_m * 1e3);
+  else
+    std::snprintf(label, sizeof label, "%gum", bar_m * 1e6);
+  cv.text(margin + bar_px + 8, margin + mh + 3, label, 2, RGB{0, 0, 0});
 
   vtkNew<vtkImageData> image;
   image->SetDimensions(W, H, 1);

@@ -1,7 +1,8 @@
 // Top view of the bed's surface temperature as a PNG with a colour bar (the paper's Fig. 2), made with VTK's
 // image pipeline only: the particles are rasterised into a vtkImageData (RGB) and written by vtkPNGWriter
 // (Debian's VTK 9.1 has no offscreen rendering, so nothing is rendered). Each pixel shows the temperature of
-// the particle whose sphere surface is highest above that point.
+// the particle whose sphere surface is highest above that point. Colours: inferno (perceptually uniform); a
+// labelled scale bar (1, 2 or 5 × 10^k µm) under the map.
 #pragma once
 #include <filesystem>
 #include <string>
