@@ -1,6 +1,9 @@
 # Figures of the trade-off atlas (pipelines/tradeoff.py calls this with the variables below).
 #   figure='stability_thermal'; csv=...; out=...   energy error and maximum-temperature error against Δt/Δt_crit
 #   figure='stability_dem'; csv=...; out=...       DEM largest overlap and final kinetic energy against Δt/Δt_R
+#   figure='growth'; bed_csv=...; layer_csv=...; out=...; slope_*=...
+#                                                  scan time per mm against the bed's size (full, active) and
+#                                                  each stage's time against the print's layer, fitted slopes
 #   figure='tradeoff_thermal'; csv=...; out=...; title=...; measured=0|1
 #                                                  error against wall time per method and resolution, Pareto front
 # Colours: viridis stops (perceptually uniform), one per series.
@@ -78,7 +81,7 @@ if (figure eq "tradeoff_thermal") {
     set xlabel "wall time of lpbf-scan (s)"
     set key outside right top
     set format y "%g"
-    methods = "reference tracks active-1K active-tight implicit-2us implicit-8us apparent no-evaporation surface-source"
+    methods = "reference balanced fast active-1K implicit-2us implicit-8us apparent no-evaporation surface-source"
     colours = "#440154 #472d7b #3b528b #2c728e #21918c #28ae80 #5ec962 #addc30 #fde725"
     m(i) = word(methods, i)
     c(i) = word(colours, i)
@@ -99,5 +102,22 @@ if (figure eq "tradeoff_thermal") {
         plot for [i=1:words(methods)] csv using 5:(pick(m(i), 16)) with linespoints pt 7 ps 1.2 lc rgb c(i) title m(i), \
              front_measured using 1:2 with lines lw 2 dt 2 lc "black" title "Pareto front"
     }
+    unset multiplot
+}
+
+if (figure eq "growth") {
+    set multiplot layout 2,1 title "Cost growth: the bed's size and the print's layers"
+    set logscale xy
+    set key left top
+    set xlabel "particles in the bed"
+    set ylabel "scan: wall time per scanned mm (s)"
+    plot bed_csv using 1:2 with linespoints pt 7 lc rgb v1 title sprintf("every particle (slope %.2f)", slope_full), \
+         bed_csv using 1:3 with linespoints pt 5 lc rgb v3 title sprintf("active region (slope %.2f over >= 60k)", slope_active)
+    set xlabel "layer of the default print"
+    set ylabel "stage wall time (s)"
+    set xrange [0.9:*]
+    plot layer_csv using 1:3 with linespoints pt 7 lc rgb v1 title sprintf("scan, active region (slope %.2f)", slope_scan), \
+         layer_csv using 1:4 with linespoints pt 5 lc rgb v3 title sprintf("cool (slope %.2f)", slope_cool), \
+         layer_csv using 1:5 with linespoints pt 9 lc rgb v4 title sprintf("stress (slope %.2f)", slope_stress)
     unset multiplot
 }

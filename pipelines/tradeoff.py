@@ -5,6 +5,9 @@
   tradeoff.py thermal WORK FIGURES     cost against error of the thermal model on single tracks of the measured
                                        melt pools: particle resolution x method choice, errors against the finest
                                        run and against the measurement
+  tradeoff.py growth WORK FIGURES PRINT_RUN   cost growth: the scan's time per mm against the bed's size, full and
+                                       active region (build/bin/scan_scaling), and each stage's time against the
+                                       layer of a print (the reports of PRINT_RUN, the default print)
 
 WORK holds the stage files and tool reports (runs/tradeoff); FIGURES gets each PNG with its CSV beside it
 (docs/figures). Every number in the figures comes from a run made by this script; nothing is typed in.
@@ -20,7 +23,7 @@ import sys
 BIN = os.environ.get("LPBF_BIN", "build/bin")
 GNUPLOT = "pipelines/tradeoff.gp"
 MEASURED = "../shared/testdata/meltpool/hofmann-316l-2026.csv"
-TRACKS_CONFIG = "data/cases/tracks/tracks.toml"
+CONFIG = "data/cases/tradeoff/tradeoff.toml"
 CALIBRATION = "data/cases/tracks/calibration.toml"
 
 # The rows: two prediction rows of the melt-pool validation (never calibration rows), one bare plate and one on
@@ -36,20 +39,28 @@ ROWS = {
 # with the reference model is the reference run.
 SPACINGS_UM = (42.0, 31.5, 21.0, 14.0, 10.5, 7.0)
 # Method choices, each against the reference model (explicit Euler, enthalpy, Gusarov source, evaporation and
-# radiation, every particle integrated). "tracks" is the tracks workflow's setting (active region, 30 µm margin,
-# 100 K threshold: data/cases/tracks/tracks.toml).
-REFERENCE = ["--active-region=false"]
+# radiation, every particle integrated: lpbf-scan's defaults and its --fidelity reference). "fast" and "balanced"
+# are lpbf-scan's --fidelity presets: the atlas measures them on every run and checks the figures their help states.
 METHODS = {
-    "reference": REFERENCE,
-    "tracks": [],
-    "active-1K": ["--active-margin", "0m", "--active-threshold", "1K"],
-    "active-tight": ["--active-margin", "10um", "--active-threshold", "300K"],
-    "implicit-2us": REFERENCE + ["--scheme", "implicit", "--time-step", "2us"],
-    "implicit-8us": REFERENCE + ["--scheme", "implicit", "--time-step", "8us"],
-    "apparent": REFERENCE + ["--latent", "apparent"],
-    "no-evaporation": REFERENCE + ["--evaporation", "off"],
-    "surface-source": REFERENCE + ["--source", "surface-gaussian"],
+    "reference": ["--fidelity", "reference"],
+    "balanced": ["--fidelity", "balanced"],
+    "fast": ["--fidelity", "fast"],
+    "active-1K": ["--active-region", "--active-margin", "0m", "--active-threshold", "1K"],
+    "implicit-2us": ["--scheme", "implicit", "--time-step", "2us"],
+    "implicit-8us": ["--scheme", "implicit", "--time-step", "8us"],
+    "apparent": ["--latent", "apparent"],
+    "no-evaporation": ["--evaporation", "off"],
+    "surface-source": ["--source", "surface-gaussian"],
 }
+# What lpbf-scan --help states for each preset (tools/lpbf-scan.cpp), checked against every row at the workflow's
+# resolution: the largest cost ratio to the reference model and the largest errors (Tmax, width, depth, length)
+# against it, each with this slack (machine noise on the cost; discretisation on the errors).
+PRESET_CLAIMS = {
+    "fast": dict(cost=0.69, errors=(0.0, 0.0, 0.0, 0.011)),
+    "balanced": dict(cost=0.77, errors=(0.0, 0.0, 0.0, 0.0)),
+}
+CLAIM_COST_SLACK = 0.15
+CLAIM_ERROR_SLACK = 0.005
 # Which methods run at which resolutions: the reference and the tracks setting at every spacing, the rest at the
 # workflow's spacing and at twice it; the surface source only on powder (on a bare plate it is the same source).
 COARSE_FACTOR = 2.0
@@ -151,7 +162,7 @@ def bed(work, row, spacing):
     out = os.path.join(d, "bed.vtkhdf")
     if os.path.exists(out):
         return out, gc
-    common = ["--config", TRACKS_CONFIG, "--extent", f"{lx:g}um,{ly:g}um", "--substrate-thickness", f"{sub:g}um",
+    common = ["--config", CONFIG, "--extent", f"{lx:g}um,{ly:g}um", "--substrate-thickness", f"{sub:g}um",
               "--substrate-spacing", f"{spacing:g}um", "--material", "316L", "--quiet"]
     if p["powder"] == 0:
         run([os.path.join(BIN, "lpbf-deposit"), "--powder", "none", "-o", out + ".tmp.vtkhdf"] + common)
@@ -174,7 +185,7 @@ def scan(work, row, spacing, method, absorptivity, factor):
         b, gc = bed(work, row, spacing)
         out = os.path.join(d, f"{method}.vtkhdf")
         note(f"{row} spacing {spacing:g} um: {method}")
-        run([os.path.join(BIN, "lpbf-scan"), b, "--gcode", gc, "--layer", "1", "--config", TRACKS_CONFIG,
+        run([os.path.join(BIN, "lpbf-scan"), b, "--gcode", gc, "--layer", "1", "--config", CONFIG,
              "--spot-diameter", f"{p['spot']:g}um", "--absorptivity", f"{absorptivity:g}",
              "--melt-conductivity-factor", f"{factor:g}", "-o", out, "--report", report + ".tmp", "--quiet"]
             + METHODS[method])
@@ -217,14 +228,14 @@ def cmd_thermal(a):
     for row, p in ROWS.items():
         plan = []
         if p["powder"] == 0:
-            plan += [(s, m) for s in SPACINGS_UM for m in ("reference", "tracks")]
+            plan += [(s, m) for s in SPACINGS_UM for m in ("reference", "balanced")]
             ref_spacing = min(SPACINGS_UM)
         else:
             ref_spacing = p["spacing"]  # the powder sets the resolution; the substrate's spacing stays
-            plan += [(p["spacing"], "reference"), (p["spacing"], "tracks")]
+            plan += [(p["spacing"], "reference"), (p["spacing"], "balanced")]
         for s in sorted({p["spacing"], p["spacing"] * COARSE_FACTOR} if p["powder"] == 0 else {p["spacing"]}):
             for m in METHODS:
-                if m in ("reference", "tracks") or (m == "surface-source" and p["powder"] == 0):
+                if m in ("reference", "balanced") or (m == "surface-source" and p["powder"] == 0):
                     continue
                 plan.append((s, m))
         rows = [scan(a.work, row, s, m, A, F) for s, m in plan]
@@ -276,15 +287,100 @@ def cmd_thermal(a):
                 and r["max_temperature_error"] < 0.02 and r["width_error"] < 0.02]
         note(f"{row}: methods >= 10x cheaper than the reference with Tmax and width within 2 %: "
              + (", ".join(r["label"] for r in good) or "none"))
+    # The presets' stated figures, against the reference model at the same resolution.
+    broken = []
+    for row, p in ROWS.items():
+        at = [r for r in results if r["row"] == row and r["spacing_um"] == p["spacing"]]
+        ref = next(r for r in at if r["method"] == "reference")
+        for name, claim in PRESET_CLAIMS.items():
+            r = next(r for r in at if r["method"] == name)
+            cost = r["wall_time_s"] / ref["wall_time_s"]
+            errs = [abs(r[c] / ref[c] - 1) for c in ("max_temperature_K", "width_um", "depth_um", "length_um")]
+            note(f"{row}: preset {name}: {cost:.2f}x the reference's time (stated {claim['cost']}), errors "
+                 + ", ".join(f"{100 * e:.2f} %" for e in errs))
+            if cost > claim["cost"] + CLAIM_COST_SLACK or any(
+                    e > c + CLAIM_ERROR_SLACK for e, c in zip(errs, claim["errors"])):
+                broken.append(f"{row} {name}")
+    if broken:
+        fail("the --fidelity presets' stated figures (tools/lpbf-scan.cpp) no longer hold: " + ", ".join(broken))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# cost growth
+
+def loglog_slope(xs, ys):
+    lx, ly = [math.log(x) for x in xs], [math.log(y) for y in ys]
+    n = len(lx)
+    mx, my = sum(lx) / n, sum(ly) / n
+    return sum((a - mx) * (b - my) for a, b in zip(lx, ly)) / sum((a - mx) ** 2 for a in lx)
+
+
+GROWTH_SCALES = ("1", "2", "4", "8")  # beds of 0.6 s x 0.3 s mm: 4,146 to 268,706 particles
+
+
+def cmd_growth(a):
+    os.makedirs(a.work, exist_ok=True)
+    os.makedirs(a.figures, exist_ok=True)
+    note("cost growth with the bed's size (scan_scaling: full and active region)")
+    res = run([os.path.join(BIN, "scan_scaling"), "--threshold", "1", *GROWTH_SCALES])
+    lines = [l for l in res.stdout.splitlines() if l and not l.startswith("#")]
+    rows = list(csv.DictReader(lines))
+    bed = []
+    for r in rows:
+        bed.append(dict(particles=int(r["particles"]), full_s_per_mm=float(r["full_s_per_mm"]),
+                        active_s_per_mm=float(r["active_s_per_mm"]), mean_active=float(r["mean_active"]),
+                        dTmax=float(r["dTmax"])))
+    n = [b["particles"] for b in bed]
+    slope_full = loglog_slope(n, [b["full_s_per_mm"] for b in bed])
+    big = [b for b in bed if b["particles"] >= 60000]  # beds larger than the heated region
+    slope_active = loglog_slope([b["particles"] for b in big], [b["active_s_per_mm"] for b in big]) \
+        if len(big) > 1 else float("nan")
+    bed_csv = os.path.join(a.figures, "growth_bed.csv")
+    write_csv(bed_csv, ["particles", "full_s_per_mm", "active_s_per_mm", "mean_active", "dTmax"], bed)
+    # Layers of the print: each stage's wall time and the particles it read.
+    layers = []
+    k = 1
+    while os.path.exists(os.path.join(a.print_run, f"L{k}.scanned.json")):
+        rec = dict(layer=k)
+        for stage, name in (("scan", "scanned"), ("cool", "cooled"), ("stress", "stressed")):
+            path = os.path.join(a.print_run, f"L{k}.{name}.json")
+            if os.path.exists(path):
+                with open(path) as f:
+                    j = json.load(f)
+                rec[f"{stage}_s"] = j.get("wall_time_s", float("nan"))
+                if stage == "scan":
+                    rec["particles"] = j.get("particles", float("nan"))
+        layers.append(rec)
+        k += 1
+    if not layers:
+        fail(f"{a.print_run}: no L1.scanned.json (run the print first: make -f Makefile.workflow)")
+    header = ["layer", "particles", "scan_s", "cool_s", "stress_s"]
+    for r in layers:
+        for h in header:
+            r.setdefault(h, float("nan"))
+    layer_csv = os.path.join(a.figures, "growth_layers.csv")
+    write_csv(layer_csv, header, layers)
+    slopes = {}
+    for stage in ("scan", "cool", "stress"):
+        pts = [(r["layer"], r[f"{stage}_s"]) for r in layers if not math.isnan(r[f"{stage}_s"])]
+        slopes[stage] = loglog_slope(*zip(*pts)) if len(pts) > 1 else float("nan")
+    note(f"bed size: log-log slope of the scan's time per mm: full {slope_full:.2f}, active {slope_active:.2f} "
+         f"(beds >= 60,000 particles); layers: scan {slopes['scan']:.2f}, cool {slopes['cool']:.2f}, "
+         f"stress {slopes['stress']:.2f}")
+    gnuplot(figure="growth", bed_csv=bed_csv, layer_csv=layer_csv, out=os.path.join(a.figures, "growth.png"),
+            slope_full=slope_full, slope_active=slope_active, slope_scan=slopes["scan"], slope_cool=slopes["cool"],
+            slope_stress=slopes["stress"])
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    for name, fn in (("stability", cmd_stability), ("thermal", cmd_thermal)):
+    for name, fn in (("stability", cmd_stability), ("thermal", cmd_thermal), ("growth", cmd_growth)):
         s = sub.add_parser(name)
         s.add_argument("work")
         s.add_argument("figures")
+        if name == "growth":
+            s.add_argument("print_run")
         s.set_defaults(fn=fn)
     a = ap.parse_args()
     a.fn(a)

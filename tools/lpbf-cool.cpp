@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <sstream>
 
+#include "cli/fidelity.hpp"
 #include "cli/thermal_options.hpp"
 #include "cli/tool.hpp"
 #include "core/error.hpp"
@@ -46,8 +47,24 @@ int main(int argc, char** argv) {
   thermal_options.declare(app);
   cli::add_quantity(app, "--observe-every", observe_every, units::duration,
                     "Interval of the observables (default: every step)");
+  // The presets' figures: the test column of ScanFindings.cooling_steps_land_on_the_target_and_their_error_
+  // bound_converges (6 x 6 x 12 cells, 1000 K on a 303 K plate, to 473 K; against a 0.01 K-bounded reference),
+  // which asserts them, and the print's layer 2 (docs/benchmarks/cooling.md).
+  cli::Fidelity fidelity({
+      {"fast",
+       {{"--scheme", "implicit"}, {"--max-step-change", "200K"}, {"--step-error", "0K"}},
+       "12 steps, time to the target +8.6 %; the print's layer 2: 100 steps, 29 s"},
+      {"balanced",
+       {{"--scheme", "implicit"}, {"--max-step-change", "200K"}, {"--step-error", "3K"}},
+       "23 steps, time to the target +4.1 %; the print's layer 2: 1,056 steps, 131 s (4.5x fast)"},
+      {"reference",
+       {{"--scheme", "implicit"}, {"--max-step-change", "200K"}, {"--step-error", "0.1K"}},
+       "93 steps, time to the target +0.6 % (not measured on the print: more steps than balanced)"},
+  });
+  fidelity.declare(app);
 
   return tool.run(argc, argv, [&](cli::Tool& t) {
+    const std::string preset = fidelity.apply(t.app());
     if (!(target > 0.0)) throw UsageError("--target must be positive");
     if (dwell < 0.0 || !(max_time > 0.0)) throw UsageError("--dwell must be >= 0 and --max-time positive");
     if (!(max_step_growth >= 1.25 && max_step_growth <= 10.0))
@@ -100,6 +117,8 @@ int main(int argc, char** argv) {
     r["target_K"] = target;
     r["final_max_temperature_K"] = hottest;
     r["steps"] = res.steps;
+    r["fidelity"] = preset.empty() ? "none" : preset;
+    r["step_control"] = {{"max_step_change_K", max_step_change}, {"step_error_K", step_error}};
     r["particles"] = res.bed.particles.size();
     r["links"] = res.links;
     r["energy_J"] = {{"stored_sensible", L.stored_sensible}, {"stored_latent", L.stored_latent},

@@ -6,6 +6,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "cli/fidelity.hpp"
 #include "cli/thermal_options.hpp"
 #include "cli/tool.hpp"
 #include "core/atomic_file.hpp"
@@ -99,8 +100,25 @@ int main(int argc, char** argv) {
   cli::add_quantity(app, "--snapshot-every", snapshot_every, units::duration,
                     "Write OUT.NNNN.vtkhdf snapshots and OUT.vtkhdf.series (ParaView time series)");
   app.add_option("--png", png_path, "Top-view surface temperature map with colour bar at the end")->type_name("FILE");
+  // The presets' figures: docs/validation/tradeoff.md (`make -f Makefile.workflow tradeoff` re-measures them and
+  // fails when they move). The particle resolution, the largest lever, is lpbf-deposit's substrate spacing.
+  cli::Fidelity fidelity({
+      {"fast",
+       {{"--active-region", "true"}, {"--active-margin", "10um"}, {"--active-threshold", "300K"}},
+       "0.69x the reference's time on two measured tracks at the same resolution; Tmax, width, depth unchanged, "
+       "length +1.1 % on 30 um powder"},
+      {"balanced",
+       {{"--active-region", "true"}, {"--active-margin", "30um"}, {"--active-threshold", "100K"}},
+       "0.76-0.77x the reference's time; Tmax, width, depth, length unchanged to 4 digits"},
+      {"reference",
+       {{"--active-region", "false"}, {"--scheme", "explicit"}, {"--latent", "enthalpy"}, {"--source", "gusarov"},
+        {"--evaporation", "on"}, {"--radiation", "on"}},
+       "the atlas' reference model: every particle integrated (cost 1x)"},
+  });
+  fidelity.declare(app);
 
   return tool.run(argc, argv, [&](cli::Tool& t) {
+    const std::string preset = fidelity.apply(t.app());
     if (!(spot_diameter > 0)) throw UsageError("--spot-diameter must be positive");
     if (absorptivity > 1) throw UsageError("--absorptivity must lie in [0, 1]");
     if (powder_absorptivity > 1) throw UsageError("--powder-absorptivity must lie in [0, 1]");
@@ -201,6 +219,8 @@ int main(int argc, char** argv) {
     const auto& L = res.ledger;
     auto& r = t.report();
     r["max_temperature_K"] = res.max_temperature;
+    r["fidelity"] = preset.empty() ? "none" : preset;
+    r["active_region"] = {{"on", active}, {"margin_m", active_margin}, {"threshold_K", active_threshold}};
     auto track_json = [](const stages::TrackMeasure& m) {
       return nlohmann::json{{"width_m", m.width},     {"depth_m", m.depth},
                             {"length_m", m.length},   {"sections", m.sections},

@@ -728,6 +728,14 @@ TEST(ScanFindings, cooling_steps_land_on_the_target_and_their_error_bound_conver
   EXPECT_LT(rel(fine.time_to_stop_temperature, t_ref), rel(coarse.time_to_stop_temperature, t_ref));
   EXPECT_GT(rel(change_only.time_to_stop_temperature, t_ref), rel(coarse.time_to_stop_temperature, t_ref));
   EXPECT_LT(change_only.steps, coarse.steps);
+  // The figures lpbf-cool's --fidelity presets state (fast: change only; balanced: 3 K; reference: 0.1 K), to
+  // ±0.3 points and ±10 % of the steps: a change to the step control that moves them fails here.
+  EXPECT_NEAR(100 * rel(change_only.time_to_stop_temperature, t_ref), 8.6, 0.3);
+  EXPECT_NEAR(100 * rel(coarse.time_to_stop_temperature, t_ref), 4.1, 0.3);
+  EXPECT_NEAR(100 * rel(fine.time_to_stop_temperature, t_ref), 0.6, 0.3);
+  EXPECT_NEAR(double(change_only.steps), 12.0, 1.2);
+  EXPECT_NEAR(double(coarse.steps), 23.0, 2.3);
+  EXPECT_NEAR(double(fine.steps), 93.0, 9.3);
 }
 
 // ---------------------------------------------------------------------------------------------------------------

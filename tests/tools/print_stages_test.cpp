@@ -57,6 +57,30 @@ TEST(PrintStages, cool_reaches_the_target_and_conserves_energy) {
   for (double T : bed.particles.temperature) EXPECT_LE(T, 474.0);
 }
 
+// --fidelity on lpbf-cool: each preset's step control in the report (its figures are asserted on the test column by
+// ScanFindings.cooling_steps_land_on_the_target_and_their_error_bound_converges), explicit options override it, and
+// a finer preset takes more steps on the same bed.
+TEST(PrintStages, cool_fidelity_presets_set_the_step_control) {
+  SmallPrint s;
+  const auto cooled = s.dir / "L1.cooled.vtkhdf", report = s.dir / "cool.json";
+  auto run = [&](const std::string& extra) {
+    const auto r = run_tool("lpbf-cool", q(s.scanned) + " -o " + q(cooled) + " --target 473K --bc=-z=fixed:303K --report " +
+                                             q(report) + " --quiet " + extra);
+    EXPECT_EQ(r.exit_code, 0) << extra << ": " << r.err;
+    fs::remove(cooled);
+    return read_json(report);
+  };
+  const auto fast = run("--fidelity fast"), balanced = run("--fidelity balanced"),
+             own = run("--fidelity balanced --step-error 10K");
+  EXPECT_EQ(fast["fidelity"], "fast");
+  EXPECT_NEAR(fast["step_control"]["max_step_change_K"].get<double>(), 200.0, 1e-9);
+  EXPECT_EQ(fast["step_control"]["step_error_K"].get<double>(), 0.0);
+  EXPECT_NEAR(balanced["step_control"]["step_error_K"].get<double>(), 3.0, 1e-9);
+  EXPECT_NEAR(own["step_control"]["step_error_K"].get<double>(), 10.0, 1e-9);
+  EXPECT_GT(balanced["steps"].get<int>(), fast["steps"].get<int>());
+  for (const auto* j : {&fast, &balanced, &own}) EXPECT_TRUE((*j)["reached_target"].get<bool>());
+}
+
 TEST(PrintStages, cool_for_a_dwell_integrates_exactly_that_time) {
   SmallPrint s;
   const auto cooled = s.dir / "dwell.vtkhdf", report = s.dir / "dwell.json";

@@ -190,3 +190,46 @@ TEST(ScanSpotTool, spot_definition_sets_the_model_radius_in_the_report) {
   model_radius(dir, "--spot-definition 1/e^2 --spot-diameter 80um", &code);
   EXPECT_EQ(code, 2);  // a usage error
 }
+
+// --fidelity: a preset sets the options the user left alone; an option on the command line or in --config
+// overrides it; an unknown preset is a usage error (exit 2, no output); without --fidelity the defaults hold.
+TEST(ScanTool, fidelity_presets_set_what_the_user_left_and_explicit_options_override_them) {
+  test::TempDir dir;
+  write_bed(dir / "bed.vtkhdf");
+  std::ofstream(dir / "track.gcode") << gcode;
+  auto run = [&](const std::string& extra) {
+    const auto r = test::run_tool("lpbf-scan", (dir / "bed.vtkhdf").string() + " --gcode " +
+                                                   (dir / "track.gcode").string() + " -o " +
+                                                   (dir / "out.vtkhdf").string() + " --report " +
+                                                   (dir / "r.json").string() + " -q " + extra);
+    EXPECT_EQ(r.exit_code, 0) << extra << ": " << r.err;
+    std::ifstream in(dir / "r.json");
+    return nlohmann::json::parse(in);
+  };
+  auto j = run("");
+  EXPECT_EQ(j["fidelity"], "none");
+  EXPECT_FALSE(j["active_region"]["on"].get<bool>());
+  j = run("--fidelity fast");
+  EXPECT_EQ(j["fidelity"], "fast");
+  EXPECT_TRUE(j["active_region"]["on"].get<bool>());
+  EXPECT_NEAR(j["active_region"]["margin_m"].get<double>(), 10e-6, 1e-12);
+  EXPECT_NEAR(j["active_region"]["threshold_K"].get<double>(), 300.0, 1e-9);
+  j = run("--fidelity fast --active-threshold 5K");  // the command line wins
+  EXPECT_NEAR(j["active_region"]["threshold_K"].get<double>(), 5.0, 1e-9);
+  EXPECT_NEAR(j["active_region"]["margin_m"].get<double>(), 10e-6, 1e-12);
+  std::ofstream(dir / "c.toml") << "fidelity = \"balanced\"\n[scan]\nactive-margin = \"20um\"\n";
+  j = run("--config " + (dir / "c.toml").string());  // the preset from --config, and the config's option wins
+  EXPECT_EQ(j["fidelity"], "balanced");
+  EXPECT_NEAR(j["active_region"]["margin_m"].get<double>(), 20e-6, 1e-12);
+  EXPECT_NEAR(j["active_region"]["threshold_K"].get<double>(), 100.0, 1e-9);
+  j = run("--fidelity reference --config " + (dir / "c.toml").string());
+  EXPECT_EQ(j["fidelity"], "reference");
+  EXPECT_FALSE(j["active_region"]["on"].get<bool>());
+  fs::remove(dir / "out.vtkhdf");
+  const auto r = test::run_tool("lpbf-scan", (dir / "bed.vtkhdf").string() + " --gcode " +
+                                                 (dir / "track.gcode").string() + " -o " +
+                                                 (dir / "out.vtkhdf").string() + " --fidelity fastest -q");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--fidelity"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "out.vtkhdf"));
+}
