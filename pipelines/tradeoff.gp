@@ -121,3 +121,34 @@ if (figure eq "growth") {
          layer_csv using 1:5 with linespoints pt 9 lc rgb v4 title sprintf("stress (slope %.2f)", slope_stress)
     unset multiplot
 }
+
+if (figure eq "deposition") {
+    set multiplot layout 3,1 title "The deposited layer against cost: DEM (moduli, steps) and the geometric method"
+    set logscale x
+    set key outside right top
+    set xlabel "deposition CPU time (s)"
+    set xrange [0.005:50]
+    demsel(E, col) = (strcol(1) eq "dem" && abs(column(3) / E - 1) < 1e-6) ? column(col) : NaN
+    geo(col) = (strcol(1) eq "geometric") ? column(col) : NaN
+    set ylabel "solid fraction"
+    plot csv using 6:(geo(7)) with points pt 7 ps 1.5 lc rgb v1 title "geometric, bulk", \
+         csv using 6:(demsel(5e6, 7)) with linespoints pt 5 lc rgb v2 title "DEM 5 MPa, bulk", \
+         csv using 6:(demsel(5e7, 7)) with linespoints pt 5 lc rgb v3 title "DEM 50 MPa, bulk", \
+         csv using 6:(demsel(5e8, 7)) with linespoints pt 5 lc rgb v4 title "DEM 500 MPa, bulk", \
+         csv using 6:(geo(8)) with points pt 6 ps 1.5 lc rgb v1 title "geometric, scraped layer", \
+         csv using 6:(demsel(5e7, 8)) with linespoints pt 4 lc rgb v3 title "DEM 50 MPa, scraped layer", \
+         liggghts_packing with lines dt 2 lc "black" title "LIGGGHTS bulk (its scene)", \
+         yade_packing with lines dt 3 lc "gray30" title "Yade layer 0-30 um (its powder)"
+    set ylabel "coordination (scraped layer)"
+    plot csv using 6:(geo(9)) with points pt 7 ps 1.5 lc rgb v1 title "geometric", \
+         csv using 6:(demsel(5e6, 9)) with linespoints pt 5 lc rgb v2 title "DEM 5 MPa", \
+         csv using 6:(demsel(5e7, 9)) with linespoints pt 5 lc rgb v3 title "DEM 50 MPa", \
+         csv using 6:(demsel(5e8, 9)) with linespoints pt 5 lc rgb v4 title "DEM 500 MPa"
+    set ylabel "surface roughness Sq (um)"
+    plot csv using 6:(geo(10)) with points pt 7 ps 1.5 lc rgb v1 title "geometric", \
+         csv using 6:(demsel(5e6, 10)) with linespoints pt 5 lc rgb v2 title "DEM 5 MPa", \
+         csv using 6:(demsel(5e7, 10)) with linespoints pt 5 lc rgb v3 title "DEM 50 MPa", \
+         csv using 6:(demsel(5e8, 10)) with linespoints pt 5 lc rgb v4 title "DEM 500 MPa", \
+         yade_roughness with lines dt 3 lc "gray30" title "Yade layer (its powder)"
+    unset multiplot
+}

@@ -5,6 +5,9 @@
   tradeoff.py thermal WORK FIGURES     cost against error of the thermal model on single tracks of the measured
                                        melt pools: particle resolution x method choice, errors against the finest
                                        run and against the measurement
+  tradeoff.py deposition WORK FIGURES  the deposited layer against cost: packing, coordination and surface roughness
+                                       for the DEM at several softened moduli and steps and the geometric method,
+                                       the Yade layer of ../shared/testdata as a reference
   tradeoff.py growth WORK FIGURES PRINT_RUN   cost growth: the scan's time per mm against the bed's size, full and
                                        active region (build/bin/scan_scaling), and each stage's time against the
                                        layer of a print (the reports of PRINT_RUN, the default print)
@@ -306,6 +309,118 @@ def cmd_thermal(a):
 
 
 # ---------------------------------------------------------------------------------------------------------------
+# deposition
+
+# The scene: the 15-45 um 316L powder, 0.6 x 0.3 mm periodic, on the bare plane, a 50 um layer deposited with 100 %
+# overfill and scraped at 50 um (as the Yade comparison of docs/validation/deposit.md, with the project's powder).
+DEPOSIT_SCENE = ["--extent", "0.6mm,0.3mm", "--substrate-thickness", "0", "--layer-thickness", "50um",
+                 "--overfill", "1", "--quiet"]
+DEM_MODULI_PA = (5e6, 5e7, 5e8)
+DEM_DT_FRACTIONS = (0.1, 0.2, 0.3)
+GEOMETRIC_SEEDS = (1, 2, 3)
+YADE = "../shared/testdata/yade/Layer1_result.txt"  # 1,322 spheres on z = 0, 1 x 0.2 mm, scraped at 30 um
+# LIGGGHTS 3.8 on ../shared/bench/liggghts-deposit.in (another scene: 20,000 spheres): bulk packing 0.6288,
+# measured by bench/liggghts_deposit.sh (docs/benchmarks/deposit.md); LIGGGHTS is not installed by default.
+LIGGGHTS_BULK_PACKING = 0.6288
+ROUGHNESS_PIXEL = 2e-6
+
+
+def surface_roughness(x, r, lx, ly):
+    """Sq (m): RMS of the top surface height (highest sphere over each 2 um pixel) about its mean."""
+    import numpy as np
+    nx, ny = int(lx / ROUGHNESS_PIXEL), int(ly / ROUGHNESS_PIXEL)
+    top = np.full((nx, ny), np.nan)
+    gx = (np.arange(nx) + 0.5) * ROUGHNESS_PIXEL
+    gy = (np.arange(ny) + 0.5) * ROUGHNESS_PIXEL
+    for (cx, cy, cz), rad in zip(x, r):
+        i0, i1 = int((cx - rad) / ROUGHNESS_PIXEL), int((cx + rad) / ROUGHNESS_PIXEL) + 1
+        j0, j1 = int((cy - rad) / ROUGHNESS_PIXEL), int((cy + rad) / ROUGHNESS_PIXEL) + 1
+        ii = np.arange(i0, i1 + 1)
+        jj = np.arange(j0, j1 + 1)
+        dx = (ii + 0.5) * ROUGHNESS_PIXEL - cx
+        dy = (jj + 0.5) * ROUGHNESS_PIXEL - cy
+        h2 = rad * rad - dx[:, None] ** 2 - dy[None, :] ** 2
+        z = np.where(h2 >= 0, cz + np.sqrt(np.maximum(h2, 0)), np.nan)
+        iw, jw = ii % nx, jj % ny  # periodic
+        block = top[np.ix_(iw, jw)]
+        top[np.ix_(iw, jw)] = np.fmax(block, z)
+    t = top[np.isfinite(top)]
+    return float(np.sqrt(np.mean((t - t.mean()) ** 2))), float(np.isfinite(top).mean())
+
+
+def read_bed(path):
+    import h5py
+    with h5py.File(path, "r") as f:
+        b = f["particles/bed"]
+        x, r, st = b["position"][()], b["radius"][()], b["state"][()]
+    keep = st == 0
+    return x[keep], r[keep]
+
+
+def cmd_deposition(a):
+    os.makedirs(a.figures, exist_ok=True)
+    d = os.path.join(a.work, "deposition")
+    os.makedirs(d, exist_ok=True)
+    runs = [("geometric", f"seed {s}", ["--method", "geometric", "--seed", str(s)]) for s in GEOMETRIC_SEEDS]
+    runs += [("dem", f"E {E:g} Pa; dt {f:g} dt_R", ["--method", "dem", "--youngs-modulus", f"{E:g}Pa",
+                                                    "--dt-fraction", f"{f:g}", "--seed", "1", "--force"])
+             for E in DEM_MODULI_PA for f in DEM_DT_FRACTIONS]
+    rows = []
+    for method, label, args in runs:
+        tag = label.replace(" ", "").replace(";", "_")
+        dep, scr = os.path.join(d, f"{method}_{tag}.vtkhdf"), os.path.join(d, f"{method}_{tag}.scraped.vtkhdf")
+        dep_rep, scr_rep = dep.replace(".vtkhdf", ".json"), scr.replace(".vtkhdf", ".json")
+        if not os.path.exists(scr_rep):
+            note(f"deposition: {method} {label}")
+            run([os.path.join(BIN, "lpbf-deposit"), "-o", dep, "--report", dep_rep] + DEPOSIT_SCENE + args)
+            run([os.path.join(BIN, "lpbf-scrape"), dep, "-o", scr, "--report", scr_rep + ".tmp", "--quiet"])
+            os.replace(scr_rep + ".tmp", scr_rep)
+        with open(dep_rep) as f:
+            dj = json.load(f)
+        with open(scr_rep) as f:
+            sj = json.load(f)
+        x, r = read_bed(scr)
+        sq, cover = surface_roughness(x, r, 0.6e-3, 0.3e-3)
+        E = next((float(args[i + 1][:-2]) for i, v in enumerate(args) if v == "--youngs-modulus"), float("nan"))
+        fr = next((float(args[i + 1]) for i, v in enumerate(args) if v == "--dt-fraction"), float("nan"))
+        rows.append(dict(method=method, label=label, youngs_modulus_Pa=E, dt_fraction=fr,
+                         cpu_time_s=dj["deposition_cpu_time_s"], particles=dj["deposited"],
+                         bulk_packing=dj["packing_fraction_bulk"], layer_packing=sj["packing_fraction_layer"],
+                         coordination=sj["coordination_number"], roughness_um=1e6 * sq,
+                         max_overlap=dj["max_overlap_over_diameter"]))
+    refs = []
+    if os.path.exists(YADE):
+        import numpy as np
+        sys.path.insert(0, "bench")
+        from packing import slab
+        arr = np.loadtxt(YADE, comments="#")
+        yx, yr = arr[:, 1:4] * 1e-6, arr[:, 4] * 1e-6
+        keep = yx[:, 2] <= 30e-6  # the scraped layer (centres below the 30 um blade)
+        yx, yr = yx[keep], yr[keep]
+        lx, ly = 1e-3, 0.2e-3
+        band = sum(slab(z, rr, 0.0, 30e-6) for (_, _, z), rr in zip(yx, yr)) / (lx * ly * 30e-6)
+        sq, _ = surface_roughness(yx, yr, lx, ly)
+        refs.append(dict(reference="yade", layer_packing=band, roughness_um=1e6 * sq))
+    else:
+        note(f"{YADE} not found: the Yade reference left out")
+    path = os.path.join(a.figures, "tradeoff_deposition.csv")
+    write_csv(path, ["method", "label", "youngs_modulus_Pa", "dt_fraction", "particles", "cpu_time_s",
+                     "bulk_packing", "layer_packing", "coordination", "roughness_um", "max_overlap"], rows)
+    ref_path = os.path.join(a.work, "deposition_references.csv")
+    write_atomic(ref_path, "reference,layer_packing,roughness_um\n" + "".join(
+        f"{r['reference']},{r['layer_packing']:.6g},{r['roughness_um']:.6g}\n" for r in refs))
+    yade = refs[0] if refs else dict(layer_packing=float("nan"), roughness_um=float("nan"))
+    gnuplot(figure="deposition", csv=path, out=os.path.join(a.figures, "tradeoff_deposition.png"),
+            yade_packing=yade["layer_packing"], yade_roughness=yade["roughness_um"],
+            liggghts_packing=LIGGGHTS_BULK_PACKING)
+    for r in rows:
+        note(f"deposition {r['method']} {r['label']}: {r['cpu_time_s']:.2f} s, bulk {r['bulk_packing']:.3f}, "
+             f"layer {r['layer_packing']:.3f}, coordination {r['coordination']:.2f}, Sq {r['roughness_um']:.2f} um")
+    if refs:
+        note(f"Yade layer: band packing {yade['layer_packing']:.3f}, Sq {yade['roughness_um']:.2f} um")
+
+
+# ---------------------------------------------------------------------------------------------------------------
 # cost growth
 
 def loglog_slope(xs, ys):
@@ -375,7 +490,8 @@ def cmd_growth(a):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    for name, fn in (("stability", cmd_stability), ("thermal", cmd_thermal), ("growth", cmd_growth)):
+    for name, fn in (("stability", cmd_stability), ("thermal", cmd_thermal), ("deposition", cmd_deposition),
+                     ("growth", cmd_growth)):
         s = sub.add_parser(name)
         s.add_argument("work")
         s.add_argument("figures")
