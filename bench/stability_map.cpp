@@ -7,7 +7,9 @@
 //           above it is forced through SolverOptions::safety): the energy error |E_stored − E_source| / E_source
 //           (exact for enthalpy in exact arithmetic; apparent heat capacity loses the latent heat a step jumps
 //           over), the maximum temperature, its error against the finest explicit enthalpy run (Δt_crit / 20),
-//           and whether the run diverged (the solver's guard threw: the tool would have written nothing).
+//           and whether the run diverged (the solver's guard threw: the tool would have written nothing). The
+//           explicit scheme also with the local bound (thermal::LocalBound), its Δt the local bound of the moment
+//           times the ratio.
 //  dem      sedimentation of 150 particles of 316L 15–45 µm on a bare plate (lib/stages/deposit_dem.cpp) for
 //           a fixed 20 ms, per Δt / Δt_Rayleigh and softened Young's modulus: the largest overlap / smaller
 //           diameter, the kinetic energy per particle at the end, and whether the blow-up guard stopped it.
@@ -63,17 +65,20 @@ struct ThermalRun {
   bool diverged = false;
 };
 
+// local: the explicit scheme with the local bound (thermal::LocalBound), each step `ratio` times the bound of the
+// moment (safety = ratio); otherwise a fixed step of `ratio` times the table bound.
 ThermalRun run_thermal(const thermal::Network& net, const thermal::Properties& props, thermal::Scheme scheme,
                        thermal::Latent latent, double ratio, const std::vector<double>& heat, double t_heat,
-                       double t_end) {
+                       double t_end, bool local = false) {
   thermal::SolverOptions o;
   o.scheme = scheme;
   o.latent = latent;
   o.safety = 1.0;
   const double bound = thermal::Solver(net, props, std::vector<double>(net.size(), 303.0), o).stable_time_step();
-  o.safety = std::max(1.0, ratio);  // the explicit scheme forced past its bound (the tools refuse this)
+  o.safety = local ? ratio : std::max(1.0, ratio);  // the explicit scheme forced past its bound (the tools refuse this)
+  o.local_bound = local;
   thermal::Solver s(net, props, std::vector<double>(net.size(), 303.0), o);
-  const double dt = ratio * bound;
+  const double dt_fixed = ratio * bound;
   const std::vector<double> none;
   ThermalRun r;
   const auto t0 = std::chrono::steady_clock::now();
@@ -82,6 +87,7 @@ ThermalRun run_thermal(const thermal::Network& net, const thermal::Properties& p
     while (s.time() < t_end * (1 - 1e-12)) {
       // Steps end on the heating's end and the run's end, so every Δt sees the same source energy.
       const double t = s.time();
+      const double dt = local ? s.stable_time_step() : dt_fixed;
       const double h = t < t_heat ? std::min(dt, t_heat - t) : std::min(dt, t_end - t);
       s.step(h, t < t_heat * (1 - 1e-12) ? heat : none);
       ++r.steps;
@@ -114,14 +120,16 @@ void thermal_map(const std::string& path) {
       << ref.max_temperature << " K\n";
   out << "scheme,latent,dt_over_dt_crit,steps,diverged,energy_error,max_temperature_K,max_temperature_error,wall_s\n";
   const std::vector<double> ratios{0.1, 0.25, 0.5, 0.9, 1.0, 1.05, 1.2, 1.5, 2, 2.5, 3, 3.5, 4, 5, 10, 20, 50, 100, 300};
-  for (auto scheme : {thermal::Scheme::explicit_euler, thermal::Scheme::implicit_euler})
+  for (int variant = 0; variant < 3; ++variant)  // explicit, explicit with the local bound, implicit
     for (auto latent : {thermal::Latent::enthalpy, thermal::Latent::apparent})
       for (double q : ratios) {
-        if (scheme == thermal::Scheme::explicit_euler && q > 5) continue;  // long diverged
-        const auto r = run_thermal(net, m.properties, scheme, latent, q, heat, t_heat, t_end);
+        const auto scheme = variant == 2 ? thermal::Scheme::implicit_euler : thermal::Scheme::explicit_euler;
+        const bool local = variant == 1;
+        if (variant < 2 && q > 5) continue;  // long diverged
+        const auto r = run_thermal(net, m.properties, scheme, latent, q, heat, t_heat, t_end, local);
         char line[256];
         std::snprintf(line, sizeof line, "%s,%s,%g,%ld,%d,%.6g,%.6g,%.6g,%.4f\n",
-                      scheme == thermal::Scheme::explicit_euler ? "explicit" : "implicit",
+                      variant == 0 ? "explicit" : variant == 1 ? "explicit-local" : "implicit",
                       latent == thermal::Latent::enthalpy ? "enthalpy" : "apparent", q, r.steps, r.diverged ? 1 : 0,
                       r.energy_error, r.max_temperature,
                       r.diverged ? NAN : std::abs(r.max_temperature - ref.max_temperature) / ref.max_temperature,

@@ -26,7 +26,7 @@ if (figure eq "stability_thermal") {
     set xlabel "Δt / Δt_crit  (Δt_crit = min C_i / Σ G_ij, the explicit bound the tools enforce)"
     set ylabel "energy error |E_stored − E_in| / E_in"
     set yrange [1e-16:1]
-    set key left top
+    set key right center
     set arrow 1 from 1, graph 0 to 1, graph 1 nohead dt 2 lc "gray40"
     sel(sch, lat, col) = (strcol(1) eq sch && strcol(2) eq lat && column(5) == 0) ? lowcut(column(col)) : NaN
     div(sch, lat, y) = (strcol(1) eq sch && strcol(2) eq lat && column(5) == 1) ? y : NaN
@@ -34,17 +34,22 @@ if (figure eq "stability_thermal") {
          csv using 3:(sel("explicit", "apparent", 6)) with linespoints pt 5 lc rgb v2 title "explicit, apparent c", \
          csv using 3:(sel("implicit", "enthalpy", 6)) with linespoints pt 9 lc rgb v3 title "implicit, enthalpy", \
          csv using 3:(sel("implicit", "apparent", 6)) with linespoints pt 11 lc rgb v4 title "implicit, apparent c", \
+         csv using 3:(sel("explicit-local", "enthalpy", 6)) with linespoints pt 13 lc rgb v6 title "explicit, local bound (x: its own bound)", \
          csv using 3:(div("explicit", "enthalpy", 0.5)) with points pt 2 ps 2 lc rgb v1 notitle, \
-         csv using 3:(div("explicit", "apparent", 0.3)) with points pt 2 ps 2 lc rgb v2 notitle
+         csv using 3:(div("explicit", "apparent", 0.3)) with points pt 2 ps 2 lc rgb v2 notitle, \
+         csv using 3:(div("explicit-local", "enthalpy", 0.15)) with points pt 2 ps 2 lc rgb v6 notitle
     set ylabel "maximum temperature error (vs Δt/Δt_crit = 0.05)"
     set yrange [1e-6:1]
+    set key right bottom
     plot csv using 3:(sel("explicit", "enthalpy", 8)) with linespoints pt 7 lc rgb v1 title "explicit, enthalpy", \
          csv using 3:(sel("explicit", "apparent", 8)) with linespoints pt 5 lc rgb v2 title "explicit, apparent c", \
          csv using 3:(sel("implicit", "enthalpy", 8)) with linespoints pt 9 lc rgb v3 title "implicit, enthalpy", \
          csv using 3:(sel("implicit", "apparent", 8)) with linespoints pt 11 lc rgb v4 title "implicit, apparent c", \
+         csv using 3:(sel("explicit-local", "enthalpy", 8)) with linespoints pt 13 lc rgb v6 title "explicit, local bound (x: its own bound)", \
          0.02 with lines dt 3 lc "black" title "2 %", \
          csv using 3:(div("explicit", "enthalpy", 0.5)) with points pt 2 ps 2 lc rgb v1 notitle, \
-         csv using 3:(div("explicit", "apparent", 0.3)) with points pt 2 ps 2 lc rgb v2 notitle
+         csv using 3:(div("explicit", "apparent", 0.3)) with points pt 2 ps 2 lc rgb v2 notitle, \
+         csv using 3:(div("explicit-local", "enthalpy", 0.15)) with points pt 2 ps 2 lc rgb v6 notitle
     unset multiplot
 }
 
@@ -81,8 +86,8 @@ if (figure eq "tradeoff_thermal") {
     set xlabel "wall time of lpbf-scan (s)"
     set key outside right top
     set format y "%g"
-    methods = "reference balanced fast active-1K implicit-2us implicit-8us apparent no-evaporation surface-source"
-    colours = "#440154 #472d7b #3b528b #2c728e #21918c #28ae80 #5ec962 #addc30 #fde725"
+    methods = "reference balanced fast active-1K local-bound implicit-2us implicit-8us apparent no-evaporation surface-source"
+    colours = "#440154 #482475 #414487 #355f8d #2a788e #21918c #22a884 #44bf70 #7ad151 #fde725"
     m(i) = word(methods, i)
     c(i) = word(colours, i)
     # errors of 0 (the reference itself) drawn on the bottom edge

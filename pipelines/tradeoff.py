@@ -49,6 +49,7 @@ METHODS = {
     "balanced": ["--fidelity", "balanced"],
     "fast": ["--fidelity", "fast"],
     "active-1K": ["--active-region", "--active-margin", "0m", "--active-threshold", "1K"],
+    "local-bound": ["--explicit-bound", "local"],
     "implicit-2us": ["--scheme", "implicit", "--time-step", "2us"],
     "implicit-8us": ["--scheme", "implicit", "--time-step", "8us"],
     "apparent": ["--latent", "apparent"],
@@ -59,7 +60,7 @@ METHODS = {
 # resolution: the largest cost ratio to the reference model and the largest errors (Tmax, width, depth, length)
 # against it, each with this slack (machine noise on the cost; discretisation on the errors).
 PRESET_CLAIMS = {
-    "fast": dict(cost=0.69, errors=(0.0, 0.0, 0.0, 0.011)),
+    "fast": dict(cost=0.52, errors=(0.001, 0.0006, 0.003, 0.012)),
     "balanced": dict(cost=0.77, errors=(0.0, 0.0, 0.0, 0.0)),
 }
 CLAIM_COST_SLACK = 0.15

@@ -104,15 +104,16 @@ int main(int argc, char** argv) {
   // fails when they move). The particle resolution, the largest lever, is lpbf-deposit's substrate spacing.
   cli::Fidelity fidelity({
       {"fast",
-       {{"--active-region", "true"}, {"--active-margin", "10um"}, {"--active-threshold", "300K"}},
-       "0.69x the reference's time on two measured tracks at the same resolution; Tmax, width, depth unchanged, "
-       "length +1.1 % on 30 um powder"},
+       {{"--active-region", "true"}, {"--active-margin", "10um"}, {"--active-threshold", "300K"},
+        {"--explicit-bound", "local"}},
+       "0.50-0.52x the reference's time on two measured tracks at the same resolution; Tmax +0.1 %, width "
+       "+0.06 %, depth +0.3 %, length +1.2 %"},
       {"balanced",
        {{"--active-region", "true"}, {"--active-margin", "30um"}, {"--active-threshold", "100K"}},
        "0.76-0.77x the reference's time; Tmax, width, depth, length unchanged to 4 digits"},
       {"reference",
-       {{"--active-region", "false"}, {"--scheme", "explicit"}, {"--latent", "enthalpy"}, {"--source", "gusarov"},
-        {"--evaporation", "on"}, {"--radiation", "on"}},
+       {{"--active-region", "false"}, {"--scheme", "explicit"}, {"--explicit-bound", "table"}, {"--latent", "enthalpy"},
+        {"--source", "gusarov"}, {"--evaporation", "on"}, {"--radiation", "on"}},
        "the atlas' reference model: every particle integrated (cost 1x)"},
   });
   fidelity.declare(app);
@@ -221,6 +222,7 @@ int main(int argc, char** argv) {
     r["max_temperature_K"] = res.max_temperature;
     r["fidelity"] = preset.empty() ? "none" : preset;
     r["active_region"] = {{"on", active}, {"margin_m", active_margin}, {"threshold_K", active_threshold}};
+    r["explicit_bound"] = o.local_bound ? "local" : "table";
     auto track_json = [](const stages::TrackMeasure& m) {
       return nlohmann::json{{"width_m", m.width},     {"depth_m", m.depth},
                             {"length_m", m.length},   {"sections", m.sections},

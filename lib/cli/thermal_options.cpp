@@ -31,6 +31,11 @@ void ThermalOptions::declare(CLI::App& app) {
   app.add_option("--cg-tolerance", cg_tolerance,
                  "Relative residual of each implicit solve (the energy ledger closes to round-off at any value)")
       ->capture_default_str();
+  app.add_option("--explicit-bound", explicit_bound,
+                 "Explicit step bound: table (the largest k and smallest c of the whole property table) | local (each "
+                 "particle's own k and c within 300 K of its temperature: longer steps, the same positivity condition)")
+      ->check(CLI::IsMember({"table", "local"}))
+      ->capture_default_str();
 }
 
 void ThermalOptions::apply(stages::ScanOptions& o) const {
@@ -46,6 +51,7 @@ void ThermalOptions::apply(stages::ScanOptions& o) const {
   o.ambient_temperature = ambient_temperature;
   if (!(cg_tolerance > 0.0 && cg_tolerance <= 1e-3)) throw UsageError("--cg-tolerance must lie in (0, 1e-3]");
   o.cg_tolerance = cg_tolerance;
+  o.local_bound = explicit_bound == "local";
 }
 
 stages::ScanMaterial ThermalOptions::scan_material(const physics::Material& material) const {

@@ -21,6 +21,7 @@ struct ThermalOptions {
   double ambient_temperature = 303.0;
   double melt_conductivity_factor = 0.0;  // 0: the material's calibrated [model] value, else 1
   double cg_tolerance = 1e-8;
+  std::string explicit_bound = "table";
 
   void declare(CLI::App& app);
   // Checks the values (UsageError) and fills the shared fields of o.

@@ -536,6 +536,7 @@ thermal::SolverOptions solver_options(const ScanOptions& o, const ScanMaterial& 
   so.scheme = o.scheme;
   so.safety = o.safety;
   so.cg_tolerance = o.cg_tolerance;
+  so.local_bound = o.local_bound;
   so.surface.emissivity = o.radiation ? m.emissivity : 0.0;
   so.surface.ambient_temperature = o.ambient_temperature;
   so.surface.evaporation = o.evaporation && m.vaporisation_heat > 0.0 && m.molar_mass > 0.0 && m.boiling > 0.0;

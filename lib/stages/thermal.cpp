@@ -132,12 +132,15 @@ void Solver::network_changed() {
   for (std::size_t i = 0; i < net_.size(); ++i)
     if (sum[i] > 0.0) dt = std::min(dt, net_.heat_mass[i] * props_.c_min / sum[i]);
   stable_dt_ = opt_.safety * dt;
+  local_ = opt_.local_bound && opt_.scheme == Scheme::explicit_euler;
+  if (local_) local_bound_.build(net_, props_, T_, opt_.local_bound_band);
 }
 
-double Solver::stable_time_step() const { return stable_dt_; }
+double Solver::stable_time_step() const { return local_ ? opt_.safety * local_bound_.min() : stable_dt_; }
 
 void Solver::link_changed(std::size_t l, double old_g) {
   csr_g_[csr_pos_[l]] = 0.5 * net_.g[l];
+  if (local_) local_bound_.link_changed(l);
   const double delta = (net_.g[l] - old_g) * props_.k_max;
   for (std::uint32_t i : {net_.li[l], net_.lj[l]}) {
     gsum_[i] += delta;
@@ -166,9 +169,9 @@ void Solver::step(double dt, const std::vector<double>& Q, const Subset* active)
   if (!(dt > 0.0)) throw UsageError("thermal step: time step must be positive");
   if (!Q.empty() && Q.size() != T_.size()) throw Error("thermal step: source and network sizes differ");
   if (opt_.scheme == Scheme::explicit_euler) {
-    if (dt > stable_dt_ * (1.0 + 1e-12)) {
+    if (dt > stable_time_step() * (1.0 + 1e-12)) {
       std::ostringstream m;
-      m << "time step " << dt << " s exceeds the explicit stability bound " << stable_dt_
+      m << "time step " << dt << " s exceeds the explicit stability bound " << stable_time_step()
         << " s (safety x min C/sum G); use a smaller step or the implicit scheme";
       throw UsageError(m.str());
     }
@@ -218,6 +221,7 @@ void Solver::surface_losses_explicit(double dt, const Subset* active, double& hi
     const double Tn = advance(i, -surface_power(s, dt, C) * dt, enthalpy, T_.data(), k_.data(), H_.data(),
                               seg_.data(), segments_.data(), inv_mass_.data());
     T_[i] = Tn;
+    if (local_ && std::abs(Tn - local_bound_.reference_temperature()[i]) > local_bound_.band()) moved_.push_back(i);
     hi = std::max(hi, Tn);
     lo = std::min(lo, Tn);
     sum += Tn;
@@ -259,10 +263,15 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
   double source = 0.0;
   // The divergence check runs once after the loop (no branch per particle); the sum catches NaN.
   double t_hi = 0.0, t_lo = limit, t_sum = 0.0;
+  // With the local bound: a particle whose temperature left its band is noted (its entry is refreshed after the step).
+  const double* __restrict Tref = local_ ? local_bound_.reference_temperature() : nullptr;
+  const double band = local_ ? local_bound_.band() : 0.0;
   // New temperature of particle i after it gained the energy e dt (J).
   auto apply = [&](std::size_t i, double e) __attribute__((always_inline)) {
     const double Tn = advance(i, e * dt, enthalpy, T, k, H, segi, segs, inv_m);
     T[i] = Tn;
+    if (Tref && std::abs(Tn - Tref[i]) > band) [[unlikely]]
+      moved_.push_back(static_cast<std::uint32_t>(i));
     t_hi = std::max(t_hi, Tn);
     t_lo = std::min(t_lo, Tn);
     t_sum += Tn;
@@ -323,6 +332,100 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
     diverged(0, t_hi);
   }
   source_ += source * dt;
+  for (std::uint32_t i : moved_) local_bound_.moved(i, T_);
+  moved_.clear();
+}
+
+// ---- LocalBound (thermal.hpp)
+
+void LocalBound::build(const Network& net, const Properties& props, const std::vector<double>& T, double band) {
+  if (!(band > 0.0)) throw Error("thermal solver: the local bound's band must be positive");
+  net_ = &net;
+  band_ = band;
+  t_min_ = props.t_min;
+  dT_ = props.dt;
+  // k_hi, c_lo over ±band on the properties' grid (a sliding window; the tables have ~10^4 entries).
+  const auto nt = props.k_table.size();
+  const auto w = static_cast<std::ptrdiff_t>(std::ceil(band / props.dt));
+  khi_table_.assign(nt, 0.0);
+  clo_table_.assign(nt, std::numeric_limits<double>::infinity());
+  for (std::ptrdiff_t t = 0; t < static_cast<std::ptrdiff_t>(nt); ++t)
+    for (std::ptrdiff_t u = std::max<std::ptrdiff_t>(0, t - w); u <= std::min<std::ptrdiff_t>(nt - 1, t + w); ++u) {
+      khi_table_[t] = std::max(khi_table_[t], props.k_table[u]);
+      clo_table_[t] = std::min(clo_table_[t], props.c_table[u]);
+    }
+  const std::size_t n = net.size(), nl = net.links();
+  adj_start_.assign(n + 1, 0);
+  for (std::size_t l = 0; l < nl; ++l) {
+    ++adj_start_[net.li[l] + 1];
+    ++adj_start_[net.lj[l] + 1];
+  }
+  for (std::size_t i = 0; i < n; ++i) adj_start_[i + 1] += adj_start_[i];
+  adj_nb_.resize(2 * nl);
+  adj_link_.resize(2 * nl);
+  std::vector<std::uint32_t> fill(adj_start_.begin(), adj_start_.end() - 1);
+  for (std::size_t l = 0; l < nl; ++l) {
+    const std::uint32_t a = net.li[l], b = net.lj[l];
+    adj_nb_[fill[a]] = b;
+    adj_link_[fill[a]++] = static_cast<std::uint32_t>(l);
+    adj_nb_[fill[b]] = a;
+    adj_link_[fill[b]++] = static_cast<std::uint32_t>(l);
+  }
+  bath_g_.assign(n, 0.0);
+  bath_h_.assign(n, 0.0);
+  for (std::size_t b = 0; b < net.bath_particle.size(); ++b) {
+    bath_g_[net.bath_particle[b]] += net.bath_g[b];
+    bath_h_[net.bath_particle[b]] += net.bath_h[b];
+  }
+  Tref_ = T;
+  khi_.resize(n);
+  clo_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    khi_[i] = k_hi(T[i]);
+    clo_[i] = c_lo(T[i]);
+  }
+  tree_.assign(2 * n, std::numeric_limits<double>::infinity());
+  if (n == 0) {
+    tree_.clear();
+    return;
+  }
+  for (std::uint32_t i = 0; i < n; ++i) refresh(i);
+}
+
+double LocalBound::k_hi(double T) const {
+  const auto s = static_cast<std::ptrdiff_t>(std::floor((T - t_min_) / dT_));
+  // Between two grid points: the larger of the two windows.
+  const auto a = std::clamp<std::ptrdiff_t>(s, 0, static_cast<std::ptrdiff_t>(khi_table_.size()) - 1);
+  const auto b = std::clamp<std::ptrdiff_t>(s + 1, 0, static_cast<std::ptrdiff_t>(khi_table_.size()) - 1);
+  return std::max(khi_table_[a], khi_table_[b]);
+}
+
+double LocalBound::c_lo(double T) const {
+  const auto s = static_cast<std::ptrdiff_t>(std::floor((T - t_min_) / dT_));
+  const auto a = std::clamp<std::ptrdiff_t>(s, 0, static_cast<std::ptrdiff_t>(clo_table_.size()) - 1);
+  const auto b = std::clamp<std::ptrdiff_t>(s + 1, 0, static_cast<std::ptrdiff_t>(clo_table_.size()) - 1);
+  return std::min(clo_table_[a], clo_table_[b]);
+}
+
+void LocalBound::refresh(std::uint32_t i) {
+  double gs = bath_g_[i] * khi_[i] + bath_h_[i];
+  for (auto p = adj_start_[i]; p < adj_start_[i + 1]; ++p) gs += net_->g[adj_link_[p]] * 0.5 * (khi_[i] + khi_[adj_nb_[p]]);
+  std::size_t node = tree_.size() / 2 + i;
+  tree_[node] = gs > 0.0 ? net_->heat_mass[i] * clo_[i] / gs : std::numeric_limits<double>::infinity();
+  for (node >>= 1; node >= 1; node >>= 1) tree_[node] = std::min(tree_[2 * node], tree_[2 * node + 1]);
+}
+
+void LocalBound::moved(std::uint32_t i, const std::vector<double>& T) {
+  Tref_[i] = T[i];
+  khi_[i] = k_hi(T[i]);
+  clo_[i] = c_lo(T[i]);
+  refresh(i);
+  for (auto p = adj_start_[i]; p < adj_start_[i + 1]; ++p) refresh(adj_nb_[p]);
+}
+
+void LocalBound::link_changed(std::size_t l) {
+  refresh(net_->li[l]);
+  refresh(net_->lj[l]);
 }
 
 void Solver::step_implicit(double dt, const std::vector<double>& Q) {

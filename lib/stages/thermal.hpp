@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <unordered_set>
 #include <vector>
 
@@ -87,6 +88,11 @@ struct SolverOptions {
   double divergence_temperature = 1e5;   // K: above this (or non-finite, or <= 0) the run has diverged
   double cg_tolerance = 1e-8;            // relative residual of the implicit solve (the ledger is exact at any)
   double solve_temperature_error = 1e-3;  // K: ... and tighter until the residual moves no T by more than this
+  // Explicit scheme: the bound from each particle's own temperature (LocalBound below) instead of the table's
+  // largest k and smallest c over every temperature; band: how far a particle's temperature may move before its
+  // entry is recomputed.
+  bool local_bound = false;
+  double local_bound_band = 300.0;       // K
   int max_iterations = 30;               // enthalpy linearisation passes per implicit step
   double iteration_tolerance = 1e-6;     // K
   physics::SurfaceLossModel surface;     // radiation and evaporation from Network::surface_* (off by default)
@@ -96,6 +102,37 @@ struct SolverOptions {
 // and `baths` and every particle with a source; the rest keep their temperature.
 struct Subset {
   std::vector<std::uint32_t> particles, links, baths, surfaces;
+};
+
+// The explicit update's positivity (maximum-principle) condition from the particles' own state:
+//   Δt ≤ safety · min_i m_i c_lo(T_i) / (Σ_j g_ij (k_hi(T_i) + k_hi(T_j))/2 + Σ_b (g_b k_hi(T_i) + h_b)),
+// k_hi and c_lo the largest k and the smallest sensible c within ±band of the temperature a particle had when its
+// entry was computed. The update lags k and c at the start of a step (Solver::step_explicit), so this is the bound
+// of the scheme as it runs, at every temperature the entry covers; an entry is recomputed (with its neighbours')
+// once its particle's temperature leaves the band, and the minimum is kept in a tournament tree (O(log n) an
+// update). Against the table bound (k_max and c_min of the whole table) it is larger by c(T)/c_min · k_max/k(T):
+// cold 316L powder next to a melt whose k the melt conductivity factor raises. (The latent heat only makes the
+// enthalpy update more stable: dT/dh is smaller in the melting range.)
+class LocalBound {
+ public:
+  void build(const Network& net, const Properties& props, const std::vector<double>& T, double band);
+  double min() const { return tree_.empty() ? std::numeric_limits<double>::infinity() : tree_[1]; }
+  double band() const { return band_; }
+  const double* reference_temperature() const { return Tref_.data(); }
+  // Particle i's temperature left its band: its entry and its neighbours' from T.
+  void moved(std::uint32_t i, const std::vector<double>& T);
+  // Link l's geometry factor changed (a bond formed): the entries of its two ends.
+  void link_changed(std::size_t l);
+
+ private:
+  double k_hi(double T) const;
+  double c_lo(double T) const;
+  void refresh(std::uint32_t i);  // entry i from khi_, the links and the baths
+  const Network* net_ = nullptr;
+  double band_ = 0.0, t_min_ = 0.0, dT_ = 1.0;
+  std::vector<double> khi_table_, clo_table_;
+  std::vector<std::uint32_t> adj_start_, adj_nb_, adj_link_;
+  std::vector<double> Tref_, khi_, clo_, bath_g_, bath_h_, tree_;
 };
 
 class Solver {
@@ -161,6 +198,9 @@ class Solver {
   // evaporation term: q / (1 + dt A q'/C)); books radiation_ and evaporation_; returns W.
   double surface_power(std::size_t s, double dt, double heat_capacity);
   double stable_dt_ = 0.0;
+  bool local_ = false;          // the explicit scheme with LocalBound
+  LocalBound local_bound_;
+  std::vector<std::uint32_t> moved_;  // particles that left their band in this step
 };
 
 // ---- The conduction network of a bed (lpbf-scan, lpbf-cool): one place for the conductance model.

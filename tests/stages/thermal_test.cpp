@@ -292,3 +292,57 @@ TEST(Thermal, bed_network_links_a_rattler_to_its_nearest_neighbour) {
   o.isolated_gap = 0.0;
   EXPECT_EQ(build_bed_network(bed, o).network.links(), 2u);
 }
+
+// The local explicit bound (SolverOptions::local_bound, thermal::LocalBound): on a uniform bed it is the table
+// bound times c_lo(T)/c_min · k_max/k_hi(T) (k_hi, c_lo over ±band); a melting run at that bound stays bounded,
+// closes its ledger and matches the table-bound run's peak within 0.5 % in fewer steps; forced past the bound
+// (safety 3) it diverges and the guard throws.
+TEST(Thermal, local_explicit_bound_is_the_positivity_condition_at_each_particles_temperature) {
+  Network n = lattice(8, 8, 6, 20e-6, 8000);
+  auto k = [](double T) { return 10.0 + 0.01 * T; };
+  auto c = [](double T) { return 400.0 + 0.2 * T; };
+  const auto props = make_properties(k, c, steel, 200.0, 12000.0, 1.0);
+  SolverOptions table, local;
+  local.local_bound = true;
+  local.local_bound_band = 300.0;
+  const std::vector<double> T0(n.size(), 303.0);
+  const double b_table = Solver(n, props, T0, table).stable_time_step();
+  const double b_local = Solver(n, props, T0, local).stable_time_step();
+  const double expected = (c(200.0) / props.c_min) * (props.k_max / k(603.0));  // c_lo at the table's start, k_hi at T + band
+  EXPECT_NEAR(b_local / b_table, expected, 1e-3 * expected);
+  EXPECT_GT(b_local / b_table, 5.0);
+
+  // A melting run: 6 W into the top-centre 2 x 2 cells for 0.3 ms, then 0.2 ms, each solver at its own bound.
+  std::vector<double> Q(n.size(), 0.0);
+  for (int y = 3; y <= 4; ++y)
+    for (int x = 3; x <= 4; ++x) Q[static_cast<std::size_t>((5 * 8 + y) * 8 + x)] = 1.5;
+  auto run = [&](const SolverOptions& o, long& steps) {
+    Solver s(n, props, T0, o);
+    double tmax = 0.0;
+    steps = 0;
+    const std::vector<double> none;
+    while (s.time() < 0.5e-3 * (1 - 1e-12)) {
+      const double t = s.time();
+      const double dt = std::min(s.stable_time_step(), t < 0.3e-3 ? 0.3e-3 - t : 0.5e-3 - t);
+      s.step(dt, t < 0.3e-3 * (1 - 1e-12) ? Q : none);
+      ++steps;
+      for (double T : s.temperature()) tmax = std::max(tmax, T);
+    }
+    EXPECT_NEAR(s.stored_energy(), s.source_energy(), 1e-9 * s.source_energy());
+    return tmax;
+  };
+  long steps_table = 0, steps_local = 0;
+  const double tmax_table = run(table, steps_table), tmax_local = run(local, steps_local);
+  EXPECT_GT(tmax_table, steel.liquidus);  // it melts
+  EXPECT_LT(relative(tmax_local, tmax_table), 5e-3) << tmax_local << " vs " << tmax_table;
+  EXPECT_LT(1.5 * steps_local, steps_table) << steps_local << " vs " << steps_table;
+
+  SolverOptions forced = local;
+  forced.safety = 3.0;
+  Solver s(n, props, T0, forced);
+  EXPECT_THROW(
+      {
+        for (int i = 0; i < 20000; ++i) s.step(s.stable_time_step(), Q);
+      },
+      Error);
+}

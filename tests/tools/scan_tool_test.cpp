@@ -214,9 +214,11 @@ TEST(ScanTool, fidelity_presets_set_what_the_user_left_and_explicit_options_over
   EXPECT_TRUE(j["active_region"]["on"].get<bool>());
   EXPECT_NEAR(j["active_region"]["margin_m"].get<double>(), 10e-6, 1e-12);
   EXPECT_NEAR(j["active_region"]["threshold_K"].get<double>(), 300.0, 1e-9);
-  j = run("--fidelity fast --active-threshold 5K");  // the command line wins
+  EXPECT_EQ(j["explicit_bound"], "local");
+  j = run("--fidelity fast --active-threshold 5K --explicit-bound table");  // the command line wins
   EXPECT_NEAR(j["active_region"]["threshold_K"].get<double>(), 5.0, 1e-9);
   EXPECT_NEAR(j["active_region"]["margin_m"].get<double>(), 10e-6, 1e-12);
+  EXPECT_EQ(j["explicit_bound"], "table");
   std::ofstream(dir / "c.toml") << "fidelity = \"balanced\"\n[scan]\nactive-margin = \"20um\"\n";
   j = run("--config " + (dir / "c.toml").string());  // the preset from --config, and the config's option wins
   EXPECT_EQ(j["fidelity"], "balanced");
