@@ -60,7 +60,7 @@ METHODS = {
 # resolution: the largest cost ratio to the reference model and the largest errors (Tmax, width, depth, length)
 # against it, each with this slack (machine noise on the cost; discretisation on the errors).
 PRESET_CLAIMS = {
-    "fast": dict(cost=0.52, errors=(0.001, 0.0006, 0.003, 0.012)),
+    "fast": dict(cost=0.63, errors=(0.0005, 0.0005, 0.0005, 0.005)),
     "balanced": dict(cost=0.77, errors=(0.0, 0.0, 0.0, 0.0)),
 }
 CLAIM_COST_SLACK = 0.15

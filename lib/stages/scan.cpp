@@ -726,6 +726,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   // Cooling: implicit steps start at 50 explicit bounds, capped at 1/50 of the dwell (CoolingSteps).
   CoolingSteps cooling(50.0 * solver.stable_time_step(), std::max(50.0 * solver.stable_time_step(), t_end / 50.0), o);
   std::vector<double> before;
+  double source_heating_rate = 0.0;
   std::vector<std::uint32_t> all_indices;
   if (!active) {
     all_indices.resize(n);
@@ -746,6 +747,11 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     double dt_max;
     if (o.scheme == thermal::Scheme::explicit_euler) {
       dt_max = o.time_step > 0.0 ? o.time_step : std::min(explicit_bound, resolve);
+      // The local bound's steps are long where the bed is cold: beyond the table bound's (the validated steps) a
+      // step also heats no particle by more than source_heating_per_step from its source (last step's rates; the
+      // beam moves little in a step).
+      if (o.local_bound && o.time_step <= 0.0 && source_heating_rate > 0.0)
+        dt_max = std::min(dt_max, std::max(solver.table_time_step(), o.source_heating_per_step / source_heating_rate));
     } else if (o.time_step > 0.0) {
       dt_max = o.time_step;
     } else {
@@ -764,6 +770,12 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     for (auto i : receivers) Q[i] = 0.0;
     receivers.clear();
     const StepAbsorption absorbed = source.deposit(c, P, Q, receivers);
+    if (o.local_bound) {
+      source_heating_rate = 0.0;  // K/s, the fastest source heating of this step
+      for (auto i : receivers)
+        source_heating_rate = std::max(source_heating_rate, Q[i] / (bn.network.heat_mass[i] *
+                                                                    material.properties.specific_heat(solver.temperature()[i])));
+    }
     if (exposing && absorbed.delivered > 0.0) scatter.add(absorbed.absorbed() / absorbed.delivered);
     if (active) active->update(c, exposing, solver.temperature(), p0.temperature, receivers);
 

@@ -101,7 +101,8 @@ struct ScanOptions {
   double max_time = 0.0;          // s, the dwell (laser_off)
   double max_step_change = 50.0;  // K: implicit cooling steps shrink when a step changes a temperature by more
   double cg_tolerance = 1e-8;      // relative residual of each implicit solve (thermal::SolverOptions)
-  bool local_bound = false;        // explicit: each particle's own stability bound (thermal::LocalBound)
+  bool local_bound = false;        // explicit: each particle's own stability bound (thermal::LocalBound), and ...
+  double source_heating_per_step = 50.0;  // K: ... steps beyond the table bound's that heat no particle by more than this
   double step_error = 0.0;        // K: local error bound of an implicit cooling step (0: change-limited only)
   double max_step_growth = 2.0;   // with step_error: a cooling step grows by at most this factor
   std::vector<Vec3> probes;

@@ -140,8 +140,11 @@ class Solver {
   Solver(const Network& network, const Properties& properties, std::vector<double> initial_temperature,
          SolverOptions options);
 
-  // safety · min_i C_i/Σ_j G_ij (k_max, c_min); infinity for a network without links or baths.
+  // safety · min_i C_i/Σ_j G_ij (k_max, c_min; with SolverOptions::local_bound, LocalBound's); infinity for a
+  // network without links or baths.
   double stable_time_step() const;
+  // The table bound (safety · min_i C_i/Σ_j G_ij at k_max, c_min) whichever bound the explicit scheme uses.
+  double table_time_step() const { return stable_dt_; }
   // Advances by dt with sources Q (W per particle; empty: none). Throws lpbf::UsageError for an explicit dt
   // above the stability bound, lpbf::Error on divergence. `active` (explicit only) restricts the update.
   void step(double dt, const std::vector<double>& Q, const Subset* active = nullptr);

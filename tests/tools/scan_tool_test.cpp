@@ -235,3 +235,29 @@ TEST(ScanTool, fidelity_presets_set_what_the_user_left_and_explicit_options_over
   EXPECT_NE(r.err.find("--fidelity"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "out.vtkhdf"));
 }
+
+// --explicit-bound local: fewer steps than the table bound on a melting track, the same peak within 2 % (its steps
+// also heat no particle by more than 50 K from the source beyond the table bound's), the ledger closed.
+TEST(ScanTool, local_explicit_bound_takes_fewer_steps_for_the_same_peak) {
+  test::TempDir dir;
+  write_bed(dir / "bed.vtkhdf");
+  std::ofstream(dir / "track.gcode") << gcode;
+  auto run = [&](const std::string& bound) {
+    const auto r = test::run_tool("lpbf-scan", (dir / "bed.vtkhdf").string() + " --gcode " +
+                                                   (dir / "track.gcode").string() + " -o " +
+                                                   (dir / ("out-" + bound + ".vtkhdf")).string() + " --report " +
+                                                   (dir / "r.json").string() + " -q --spot-diameter 60um --explicit-bound " +
+                                                   bound);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::ifstream in(dir / "r.json");
+    return nlohmann::json::parse(in);
+  };
+  const auto table = run("table"), local = run("local");
+  EXPECT_EQ(local["explicit_bound"], "local");
+  EXPECT_GT(table["max_temperature_K"].get<double>(), 1708.0);  // it melts
+  EXPECT_NEAR(local["max_temperature_K"].get<double>(), table["max_temperature_K"].get<double>(),
+              0.02 * table["max_temperature_K"].get<double>());
+  EXPECT_LT(local["steps"].get<double>(), 0.8 * table["steps"].get<double>())
+      << local["steps"] << " vs " << table["steps"];
+  EXPECT_LT(local["energy_conservation_error"].get<double>(), 1e-9);
+}
