@@ -324,6 +324,14 @@ YADE = "../shared/testdata/yade/Layer1_result.txt"  # 1,322 spheres on z = 0, 1 
 # measured by bench/liggghts_deposit.sh (docs/benchmarks/deposit.md); LIGGGHTS is not installed by default.
 LIGGGHTS_BULK_PACKING = 0.6288
 ROUGHNESS_PIXEL = 2e-6
+# What lpbf-deposit --help states for each preset (tools/lpbf-deposit.cpp): the largest CPU time (s; twice the
+# measured, for the machine's noise) and the bulk and scraped-layer packing (each within 0.01).
+DEPOSIT_PRESET_CLAIMS = {
+    "fast": dict(cpu=0.05, bulk=0.605, layer=0.515),
+    "balanced": dict(cpu=6.0, bulk=0.617, layer=0.561),
+    "reference": dict(cpu=40.0, bulk=0.627, layer=0.560),
+}
+DEPOSIT_PACKING_SLACK = 0.01
 
 
 def surface_roughness(x, r, lx, ly):
@@ -366,6 +374,8 @@ def cmd_deposition(a):
     runs += [("dem", f"E {E:g} Pa; dt {f:g} dt_R", ["--method", "dem", "--youngs-modulus", f"{E:g}Pa",
                                                     "--dt-fraction", f"{f:g}", "--seed", "1", "--force"])
              for E in DEM_MODULI_PA for f in DEM_DT_FRACTIONS]
+    # lpbf-deposit's --fidelity presets, run as a user runs them, against what their help states.
+    runs += [(f"preset-{name}", name, ["--fidelity", name, "--seed", "1"]) for name in DEPOSIT_PRESET_CLAIMS]
     rows = []
     for method, label, args in runs:
         tag = label.replace(" ", "").replace(";", "_")
@@ -419,6 +429,15 @@ def cmd_deposition(a):
              f"layer {r['layer_packing']:.3f}, coordination {r['coordination']:.2f}, Sq {r['roughness_um']:.2f} um")
     if refs:
         note(f"Yade layer: band packing {yade['layer_packing']:.3f}, Sq {yade['roughness_um']:.2f} um")
+    broken = []
+    for name, claim in DEPOSIT_PRESET_CLAIMS.items():
+        r = next(r for r in rows if r["method"] == f"preset-{name}")
+        if (r["cpu_time_s"] > claim["cpu"] or abs(r["bulk_packing"] - claim["bulk"]) > DEPOSIT_PACKING_SLACK
+                or abs(r["layer_packing"] - claim["layer"]) > DEPOSIT_PACKING_SLACK):
+            broken.append(name)
+    if broken:
+        fail("lpbf-deposit's --fidelity presets' stated figures (tools/lpbf-deposit.cpp) no longer hold: "
+             + ", ".join(broken))
 
 
 # ---------------------------------------------------------------------------------------------------------------

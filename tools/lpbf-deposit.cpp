@@ -7,6 +7,7 @@
 #include <map>
 #include <sstream>
 
+#include "cli/fidelity.hpp"
 #include "cli/tool.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
@@ -136,8 +137,24 @@ int main(int argc, char** argv) {
                     "DEM: gap between the floor's top and the cloud");
   cli::add_quantity(app, "--skin", dem.skin, units::length, "DEM: Verlet list skin (0: 0.3 x smallest diameter)");
   cli::add_quantity(app, "--gravity", dem.gravity, units::acceleration, "DEM: gravity along -z");
+  // The presets' figures: the deposition chart of docs/validation/tradeoff.md (the 15-45 um powder, 0.6 x 0.3 mm,
+  // a 50 um layer scraped; seed 1), which `make -f Makefile.workflow tradeoff` re-measures and checks.
+  cli::Fidelity fidelity({
+      {"fast",
+       {{"--method", "geometric"}},
+       "0.01 s CPU for ~1,300 particles; bulk packing 0.60-0.61, the scraped layer 0.51-0.52 (0.04-0.06 looser than "
+       "the DEM's), coordination 3.9-4.0"},
+      {"balanced",
+       {{"--method", "dem"}, {"--youngs-modulus", "5e7Pa"}, {"--dt-fraction", "0.2"}},
+       "3 s CPU; bulk 0.617, the scraped layer 0.561, coordination 3.3"},
+      {"reference",
+       {{"--method", "dem"}, {"--youngs-modulus", "5e8Pa"}, {"--dt-fraction", "0.1"}},
+       "19 s CPU (6x balanced); bulk 0.627, the scraped layer 0.560, coordination 3.5"},
+  });
+  fidelity.declare(app);
 
   return tool.run(argc, argv, [&](cli::Tool& t) {
+    const std::string preset = fidelity.apply(t.app());
     std::vector<fs::path> inputs;
     if (!input.empty()) inputs.push_back(input);
     const SizeBasis basis = basis_name == "number" ? SizeBasis::number : SizeBasis::mass;
@@ -204,6 +221,7 @@ int main(int argc, char** argv) {
     const auto& m = res.metrics;
     auto& r = t.report();
     r["method"] = method_name;
+    r["fidelity"] = preset.empty() ? "none" : preset;
     r["layer"] = {{"index", bed.layer.index},
                   {"thickness_m", bed.layer.thickness},
                   {"top_m", bed.layer.top},

@@ -283,3 +283,28 @@ TEST(LpbfDeposit, material_gives_the_density_unless_density_is_given) {
   EXPECT_EQ(u.exit_code, 2) << u.err;
   EXPECT_FALSE(fs::exists(unknown));
 }
+
+// --fidelity on lpbf-deposit: fast is the geometric method, balanced and reference the DEM (the report names the
+// method and the preset); an explicit --method overrides the preset. (Their stated figures are re-measured by the
+// deposition chart of `make -f Makefile.workflow tradeoff`.)
+TEST(LpbfDeposit, fidelity_presets_choose_the_method_and_explicit_options_override_them) {
+  lpbf::test::TempDir dir;
+  const auto bed = dir / "bed.vtkhdf", report = dir / "r.json";
+  auto run = [&](const std::string& extra) {
+    fs::remove(bed);
+    const auto r = run_tool("lpbf-deposit", "-o '" + bed.string() + "' --report '" + report.string() +
+                                                "' --extent 0.2mm,0.2mm --count 20 --substrate-thickness 0 -q " + extra);
+    EXPECT_EQ(r.exit_code, 0) << extra << ": " << r.err;
+    return nlohmann::json::parse(std::ifstream(report));
+  };
+  auto j = run("--fidelity fast");
+  EXPECT_EQ(j["fidelity"], "fast");
+  EXPECT_EQ(j["method"], "geometric");
+  j = run("--fidelity balanced");
+  EXPECT_EQ(j["method"], "dem");
+  j = run("--fidelity reference --method geometric");
+  EXPECT_EQ(j["fidelity"], "reference");
+  EXPECT_EQ(j["method"], "geometric");
+  j = run("");
+  EXPECT_EQ(j["fidelity"], "none");
+}
