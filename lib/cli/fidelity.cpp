@@ -7,18 +7,18 @@ namespace lpbf::cli {
 
 void Fidelity::declare(CLI::App& app) {
   std::string help = "A named point of the trade-off atlas (docs/validation/tradeoff.md); explicit options override it:";
-  std::vector<std::string> names;
+  std::vector<std::string> names{"none"};  // none: the tool's defaults (what a stage file's parameters record)
   for (const auto& p : presets_) {
     names.push_back(p.name);
     help += "\n  " + p.name + ":";
     for (const auto& [option, value] : p.options) help += " " + option + " " + value;
     help += "\n    measured: " + p.measured;
   }
-  app.add_option("--fidelity", choice_, help)->check(CLI::IsMember(names))->type_name("NAME");
+  app.add_option("--fidelity", choice_, help)->check(CLI::IsMember(names))->type_name("NAME")->capture_default_str();
 }
 
 std::string Fidelity::apply(CLI::App& app) const {
-  if (choice_.empty()) return "";
+  if (choice_.empty() || choice_ == "none") return "";
   for (const auto& p : presets_) {
     if (p.name != choice_) continue;
     for (const auto& [name, value] : p.options) {

@@ -21,12 +21,12 @@ class Fidelity {
   // Adds --fidelity, its help listing every preset's options and measured figures.
   void declare(CLI::App& app);
   // After parsing: the chosen preset's values into the options the user left alone (each through the option's own
-  // parser and checks). Returns the preset's name ("" without --fidelity).
+  // parser and checks). Returns the preset's name ("" without --fidelity or with --fidelity none).
   std::string apply(CLI::App& app) const;
 
  private:
   std::vector<Preset> presets_;
-  std::string choice_;
+  std::string choice_ = "none";
 };
 
 }  // namespace lpbf::cli
