@@ -24,15 +24,14 @@
 #include <vector>
 
 #include "core/error.hpp"
-#include "physics/conduction.hpp"
 #include "physics/contact_hertz_mindlin.hpp"
 #include "physics/material.hpp"
 #include "physics/psd.hpp"
 #include "stages/deposit.hpp"
 #include "stages/scan.hpp"
 #include "stages/thermal.hpp"
+#include "support/lattice_network.hpp"
 
-#include <numbers>
 
 using namespace lpbf;
 
@@ -40,23 +39,6 @@ namespace {
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// Simple cubic lattice of 316L cells, pipes at the calibrated radius (as the bed network's substrate).
-thermal::Network lattice(int nx, int ny, int nz, double d, double rho) {
-  thermal::Network n;
-  auto id = [&](int x, int y, int z) { return static_cast<std::uint32_t>((z * ny + y) * nx + x); };
-  n.heat_mass.assign(static_cast<std::size_t>(nx * ny * nz), rho * d * d * d);
-  const double rp = physics::calibrated_pipe_radius(0.5 * d, 6, std::numbers::pi / 6);
-  const double g = std::numbers::pi * rp * rp / d;
-  for (int z = 0; z < nz; ++z)
-    for (int y = 0; y < ny; ++y)
-      for (int x = 0; x < nx; ++x) {
-        if (x + 1 < nx) n.add_link(id(x, y, z), id(x + 1, y, z), g);
-        if (y + 1 < ny) n.add_link(id(x, y, z), id(x, y + 1, z), g);
-        if (z + 1 < nz) n.add_link(id(x, y, z), id(x, y, z + 1), g);
-      }
-  return n;
 }
 
 struct ThermalRun {
@@ -106,7 +88,7 @@ void thermal_map(const std::string& path) {
   const auto m = stages::scan_material(physics::find_material("316L"));
   const double d = 20e-6;
   const int nx = 12, ny = 12, nz = 8;
-  const auto net = lattice(nx, ny, nz, d, m.density);
+  const auto net = test::lattice_network(nx, ny, nz, d, m.density);  // the substrate's pipes and cells
   const double power = 12.0;  // W: the centre melts (Tmax ≈ 2,700 K)
   std::vector<double> heat(net.size(), 0.0);
   for (int y = nx / 2 - 1; y <= nx / 2 + 1; ++y)

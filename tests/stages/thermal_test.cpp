@@ -12,6 +12,7 @@
 #include "core/error.hpp"
 #include "physics/conduction.hpp"
 #include "stages/thermal.hpp"
+#include "support/lattice_network.hpp"
 
 #include <numbers>
 
@@ -23,21 +24,8 @@ const physics::MeltingRange steel{1675, 1708, 2.7e5};
 
 double relative(double a, double b) { return std::abs(a - b) / std::abs(b); }
 
-// nx × ny × nz simple cubic lattice of spacing d, pipe links (G = k d), heat mass rho d^3.
-Network lattice(int nx, int ny, int nz, double d, double rho) {
-  Network n;
-  auto id = [&](int x, int y, int z) { return static_cast<std::uint32_t>((z * ny + y) * nx + x); };
-  n.heat_mass.assign(static_cast<std::size_t>(nx * ny * nz), rho * d * d * d);
-  const double g = std::numbers::pi * std::pow(physics::calibrated_pipe_radius(0.5 * d, 6, std::numbers::pi / 6), 2) / d;
-  for (int z = 0; z < nz; ++z)
-    for (int y = 0; y < ny; ++y)
-      for (int x = 0; x < nx; ++x) {
-        if (x + 1 < nx) n.add_link(id(x, y, z), id(x + 1, y, z), g);
-        if (y + 1 < ny) n.add_link(id(x, y, z), id(x, y + 1, z), g);
-        if (z + 1 < nz) n.add_link(id(x, y, z), id(x, y, z + 1), g);
-      }
-  return n;
-}
+// nx × ny × nz simple cubic lattice of spacing d (tests/support/lattice_network.hpp).
+Network lattice(int nx, int ny, int nz, double d, double rho) { return test::lattice_network(nx, ny, nz, d, rho); }
 }  // namespace
 
 TEST(Thermal, two_particles_relax_as_exact_exponential) {
