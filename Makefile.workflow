@@ -7,13 +7,14 @@
 #   make -f Makefile.workflow reference  the paper's reference problem (a single track, 45 W; R = 60 µm, with and
 #                                        without evaporation)
 #   make -f Makefile.workflow validation the slow validation tests
+#   make -f Makefile.workflow sanitize   the test suite under AddressSanitizer and UndefinedBehaviorSanitizer (build-asan/)
 #   make -f Makefile.workflow tradeoff   the trade-off atlas (speed against accuracy) -> docs/figures/
 #   make -f Makefile.workflow clean      remove runs/ (distclean: also build/)
 # Stages are separate programs in build/bin that exchange HDF5 stage files; pipelines/*.mk hold the rules.
 .DEFAULT_GOAL := print
 .DELETE_ON_ERROR:
 .SECONDARY:
-.PHONY: deps build test validation clean distclean
+.PHONY: deps build test validation sanitize clean distclean
 
 BUILD ?= build
 BIN   := $(BUILD)/bin
@@ -32,6 +33,16 @@ test: build
 
 validation: build
 	cd $(BUILD) && ctest --output-on-failure -L validation --timeout 3000
+
+# The same suite built with ASan + UBSan (any undefined behaviour aborts; leaks are reported): 18 min to build and
+# 1 min to run on the 2-core box. CI runs it after the README's test command.
+SANITIZE_FLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
+sanitize:
+	cmake -S . -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" \
+		-DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined"
+	cmake --build $(BUILD)-asan -j$(JOBS)
+	cd $(BUILD)-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+		ctest --output-on-failure -LE validation -j$(JOBS) --timeout 1800
 
 
 # Every run rule lives in pipelines/*.mk and depends on the tool binaries it uses, so a rebuilt tool re-runs
@@ -54,4 +65,4 @@ clean:
 	rm -rf runs
 
 distclean: clean
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) $(BUILD)-asan

@@ -249,7 +249,8 @@ TEST(SliceTool, stripes_and_chessboard_run_and_keep_the_area) {
                                          " --layer-thickness 1mm --contours 0 --stripe-overlap 0 --strategy " + s +
                                          " --report " + q(dir / "r.json") + " --quiet");
     ASSERT_EQ(r.exit_code, 0) << s << ": " << r.err;
-    for (const auto& l : read_json(dir / "r.json")["layers"])
+    const auto report = read_json(dir / "r.json");  // kept alive: a range-for over a temporary's member dangles
+    for (const auto& l : report["layers"])
       EXPECT_NEAR(l["hatch_length_m"].get<double>() * 1e-4 / l["area_m2"].get<double>(), 1.0, 0.02) << s;
   }
 }
