@@ -221,7 +221,7 @@ void Solver::surface_losses_explicit(double dt, const Subset* active, double& hi
     const double Tn = advance(i, -surface_power(s, dt, C) * dt, enthalpy, T_.data(), k_.data(), H_.data(),
                               seg_.data(), segments_.data(), inv_mass_.data());
     T_[i] = Tn;
-    if (local_ && std::abs(Tn - local_bound_.reference_temperature()[i]) > local_bound_.band()) moved_.push_back(i);
+    if (local_ && local_bound_.left_band(i, Tn)) moved_.push_back(i);
     hi = std::max(hi, Tn);
     lo = std::min(lo, Tn);
     sum += Tn;
@@ -264,13 +264,12 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
   // The divergence check runs once after the loop (no branch per particle); the sum catches NaN.
   double t_hi = 0.0, t_lo = limit, t_sum = 0.0;
   // With the local bound: a particle whose temperature left its band is noted (its entry is refreshed after the step).
-  const double* __restrict Tref = local_ ? local_bound_.reference_temperature() : nullptr;
-  const double band = local_ ? local_bound_.band() : 0.0;
+  const bool local = local_;
   // New temperature of particle i after it gained the energy e dt (J).
   auto apply = [&](std::size_t i, double e) __attribute__((always_inline)) {
     const double Tn = advance(i, e * dt, enthalpy, T, k, H, segi, segs, inv_m);
     T[i] = Tn;
-    if (Tref && std::abs(Tn - Tref[i]) > band) [[unlikely]]
+    if (local && local_bound_.left_band(i, Tn)) [[unlikely]]
       moved_.push_back(static_cast<std::uint32_t>(i));
     t_hi = std::max(t_hi, Tn);
     t_lo = std::min(t_lo, Tn);
@@ -392,18 +391,21 @@ void LocalBound::build(const Network& net, const Properties& props, const std::v
   for (std::uint32_t i = 0; i < n; ++i) refresh(i);
 }
 
-double LocalBound::k_hi(double T) const {
+std::array<std::size_t, 2> LocalBound::cells(double T) const {
   const auto s = static_cast<std::ptrdiff_t>(std::floor((T - t_min_) / dT_));
-  // Between two grid points: the larger of the two windows.
-  const auto a = std::clamp<std::ptrdiff_t>(s, 0, static_cast<std::ptrdiff_t>(khi_table_.size()) - 1);
-  const auto b = std::clamp<std::ptrdiff_t>(s + 1, 0, static_cast<std::ptrdiff_t>(khi_table_.size()) - 1);
+  const auto last = static_cast<std::ptrdiff_t>(khi_table_.size()) - 1;
+  return {static_cast<std::size_t>(std::clamp<std::ptrdiff_t>(s, 0, last)),
+          static_cast<std::size_t>(std::clamp<std::ptrdiff_t>(s + 1, 0, last))};
+}
+
+// Between two grid points: the larger k (the smaller c) of the two windows.
+double LocalBound::k_hi(double T) const {
+  const auto [a, b] = cells(T);
   return std::max(khi_table_[a], khi_table_[b]);
 }
 
 double LocalBound::c_lo(double T) const {
-  const auto s = static_cast<std::ptrdiff_t>(std::floor((T - t_min_) / dT_));
-  const auto a = std::clamp<std::ptrdiff_t>(s, 0, static_cast<std::ptrdiff_t>(clo_table_.size()) - 1);
-  const auto b = std::clamp<std::ptrdiff_t>(s + 1, 0, static_cast<std::ptrdiff_t>(clo_table_.size()) - 1);
+  const auto [a, b] = cells(T);
   return std::min(clo_table_[a], clo_table_[b]);
 }
 

@@ -117,14 +117,15 @@ class LocalBound {
  public:
   void build(const Network& net, const Properties& props, const std::vector<double>& T, double band);
   double min() const { return tree_.empty() ? std::numeric_limits<double>::infinity() : tree_[1]; }
-  double band() const { return band_; }
-  const double* reference_temperature() const { return Tref_.data(); }
+  // Particle i at temperature T has left the band its entry covers (the entry needs moved()).
+  bool left_band(std::size_t i, double T) const { return std::abs(T - Tref_[i]) > band_; }
   // Particle i's temperature left its band: its entry and its neighbours' from T.
   void moved(std::uint32_t i, const std::vector<double>& T);
   // Link l's geometry factor changed (a bond formed): the entries of its two ends.
   void link_changed(std::size_t l);
 
  private:
+  std::array<std::size_t, 2> cells(double T) const;  // the two property-grid points around T (clamped)
   double k_hi(double T) const;
   double c_lo(double T) const;
   void refresh(std::uint32_t i);  // entry i from khi_, the links and the baths
