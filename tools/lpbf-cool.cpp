@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
     r["target_K"] = target;
     r["final_max_temperature_K"] = hottest;
     r["steps"] = res.steps;
-    r["fidelity"] = preset.empty() ? "none" : preset;
+    r["fidelity"] = preset;
     r["step_control"] = {{"max_step_change_K", max_step_change}, {"step_error_K", step_error}};
     r["particles"] = res.bed.particles.size();
     r["links"] = res.links;

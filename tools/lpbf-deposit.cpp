@@ -221,7 +221,7 @@ int main(int argc, char** argv) {
     const auto& m = res.metrics;
     auto& r = t.report();
     r["method"] = method_name;
-    r["fidelity"] = preset.empty() ? "none" : preset;
+    r["fidelity"] = preset;
     r["layer"] = {{"index", bed.layer.index},
                   {"thickness_m", bed.layer.thickness},
                   {"top_m", bed.layer.top},

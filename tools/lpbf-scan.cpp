@@ -220,7 +220,7 @@ int main(int argc, char** argv) {
     const auto& L = res.ledger;
     auto& r = t.report();
     r["max_temperature_K"] = res.max_temperature;
-    r["fidelity"] = preset.empty() ? "none" : preset;
+    r["fidelity"] = preset;
     r["active_region"] = {{"on", active}, {"margin_m", active_margin}, {"threshold_K", active_threshold}};
     r["explicit_bound"] = o.local_bound ? "local" : "table";
     auto track_json = [](const stages::TrackMeasure& m) {

@@ -18,7 +18,7 @@ void Fidelity::declare(CLI::App& app) {
 }
 
 std::string Fidelity::apply(CLI::App& app) const {
-  if (choice_.empty() || choice_ == "none") return "";
+  if (choice_ == "none") return choice_;
   for (const auto& p : presets_) {
     if (p.name != choice_) continue;
     for (const auto& [name, value] : p.options) {

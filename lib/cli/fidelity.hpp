@@ -21,7 +21,7 @@ class Fidelity {
   // Adds --fidelity, its help listing every preset's options and measured figures.
   void declare(CLI::App& app);
   // After parsing: the chosen preset's values into the options the user left alone (each through the option's own
-  // parser and checks). Returns the preset's name ("" without --fidelity or with --fidelity none).
+  // parser and checks). Returns the preset's name, "none" without one (the tool's report records it).
   std::string apply(CLI::App& app) const;
 
  private:
