@@ -23,6 +23,12 @@ import os
 import subprocess
 import sys
 
+# One implementation of each: the tracks workflow's atomic write, rounding and G-code of one track
+# (pipelines/tracks.py), and the exact sphere-slab volumes and the stage-file reader of bench/packing.py.
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "bench"))
+from tracks import ceil_to, gcode as track_gcode, write_atomic  # noqa: E402
+from packing import read as read_particles, slab  # noqa: E402
+
 BIN = os.environ.get("LPBF_BIN", "build/bin")
 GNUPLOT = "pipelines/tradeoff.gp"
 MEASURED = "../shared/testdata/meltpool/hofmann-316l-2026.csv"
@@ -86,13 +92,6 @@ def run(cmd):
     return res
 
 
-def write_atomic(path, text):
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 def write_csv(path, header, rows):
     lines = [",".join(header)] + [",".join(fmt(r[h]) if h in r else "" for h in header) for r in rows]
     write_atomic(path, "\n".join(lines) + "\n")
@@ -119,10 +118,6 @@ def calibrated():
     return c["absorptivity"], c["melt_conductivity_factor"]
 
 
-def ceil_to(x, step):
-    return step * math.ceil(x / step - 1e-9)
-
-
 # ---------------------------------------------------------------------------------------------------------------
 # stability map
 
@@ -142,16 +137,13 @@ def cmd_stability(a):
 # thermal cost against error
 
 def gcode_text(row, lx, ly):
-    """One straight track along x on the scene's mid-line, centred in x (docs/GCODE.md: mm, mm/min, W)."""
+    """One straight track along x on the scene's mid-line, centred in x (the tracks workflow's G-code)."""
     p = ROWS[row]
-    x0 = 0.5 * (lx - p["track"])
-    y = 0.5 * ly
-    mm = lambda um: f"{um * 1e-3:.6f}".rstrip("0").rstrip(".")
-    dwell_ms = 0.5 * p["track"] * 1e-6 / p["speed"] * 1e3  # as the tracks workflow: half the track's time
-    return "\n".join([
-        f"; lpbf trade-off atlas: row {row}, one track of {p['track']:g} um (pipelines/tradeoff.py)",
-        "G21 G90", f";LAYER:1 Z:{mm(p['powder'])}", f"G0 X{mm(x0)} Y{mm(y)}", f"M3 S{p['power']:g}",
-        f"G1 X{mm(x0 + p['track'])} Y{mm(y)} F{p['speed'] * 60000:.10g}", "M5", f"G4 P{dwell_ms:.6g}"]) + "\n"
+    x0, y = 0.5 * (lx - p["track"]), 0.5 * ly
+    return track_gcode({
+        "row_id": row, "power_W": p["power"], "speed_m_s": p["speed"], "laser_diameter_um": p["spot"],
+        "spot_definition": "1/e2", "powder_layer_um": p["powder"],
+        "scene": {"track_start_um": [x0, y], "track_end_um": [x0 + p["track"], y], "track_length_um": p["track"]}})
 
 
 def bed(work, row, spacing):
@@ -358,10 +350,8 @@ def surface_roughness(x, r, lx, ly):
 
 
 def read_bed(path):
-    import h5py
-    with h5py.File(path, "r") as f:
-        b = f["particles/bed"]
-        x, r, st = b["position"][()], b["radius"][()], b["state"][()]
+    """The powder particles (state 0) of a stage file: centres and radii (m)."""
+    x, r, st, _ = read_particles(path)
     keep = st == 0
     return x[keep], r[keep]
 
@@ -402,8 +392,6 @@ def cmd_deposition(a):
     refs = []
     if os.path.exists(YADE):
         import numpy as np
-        sys.path.insert(0, "bench")
-        from packing import slab
         arr = np.loadtxt(YADE, comments="#")
         yx, yr = arr[:, 1:4] * 1e-6, arr[:, 4] * 1e-6
         keep = yx[:, 2] <= 30e-6  # the scraped layer (centres below the 30 um blade)
