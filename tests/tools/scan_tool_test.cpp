@@ -43,21 +43,26 @@ const char* gcode =
     "; test track\nG21 G90\n;LAYER:1 Z:0.03\nG0 X0.02 Y0.04\nM3 S10\nG1 X0.14 Y0.04 F30000\nM5\n";
 const char* spot_gcode = "; test track\nG21 G90\n;LAYER:1 Z:0.03\nG0 X0.04 Y0.04\nM3 S5\nG1 X0.12 Y0.04 F30000\nM5\n";
 
-// Runs lpbf-scan with `extra` and returns the report's spot.model_radius_m (NaN on failure).
-double model_radius(const test::TempDir& dir, const std::string& extra, int* exit_code = nullptr) {
+// Runs lpbf-scan on dir/bed.vtkhdf and dir/track.gcode with `extra` and returns its report (null on failure, with
+// the exit code in *exit_code and the message printed).
+nlohmann::json scan_report(const test::TempDir& dir, const std::string& extra, int* exit_code = nullptr) {
   const auto r = test::run_tool("lpbf-scan", (dir / "bed.vtkhdf").string() + " --gcode " +
                                                  (dir / "track.gcode").string() + " -o " + (dir / "out.vtkhdf").string() +
                                                  " --report " + (dir / "r.json").string() + " -q " + extra);
   if (exit_code) *exit_code = r.exit_code;
   if (r.exit_code != 0) {
     std::printf("lpbf-scan %s: exit %d: %s\n", extra.c_str(), r.exit_code, r.err.c_str());
-    return std::nan("");
+    return nullptr;
   }
   std::ifstream in(dir / "r.json");
-  const auto j = nlohmann::json::parse(in);
-  return j["spot"]["model_radius_m"].get<double>();
+  return nlohmann::json::parse(in);
 }
 
+// ... its spot.model_radius_m (NaN on failure).
+double model_radius(const test::TempDir& dir, const std::string& extra, int* exit_code = nullptr) {
+  const auto j = scan_report(dir, extra, exit_code);
+  return j.is_null() ? std::nan("") : j["spot"]["model_radius_m"].get<double>();
+}
 
 }  // namespace
 
@@ -198,13 +203,10 @@ TEST(ScanTool, fidelity_presets_set_what_the_user_left_and_explicit_options_over
   write_bed(dir / "bed.vtkhdf");
   std::ofstream(dir / "track.gcode") << gcode;
   auto run = [&](const std::string& extra) {
-    const auto r = test::run_tool("lpbf-scan", (dir / "bed.vtkhdf").string() + " --gcode " +
-                                                   (dir / "track.gcode").string() + " -o " +
-                                                   (dir / "out.vtkhdf").string() + " --report " +
-                                                   (dir / "r.json").string() + " -q " + extra);
-    EXPECT_EQ(r.exit_code, 0) << extra << ": " << r.err;
-    std::ifstream in(dir / "r.json");
-    return nlohmann::json::parse(in);
+    int code = 0;
+    auto j = scan_report(dir, extra, &code);
+    EXPECT_EQ(code, 0) << extra;
+    return j;
   };
   auto j = run("");
   EXPECT_EQ(j["fidelity"], "none");
@@ -243,14 +245,10 @@ TEST(ScanTool, local_explicit_bound_takes_fewer_steps_for_the_same_peak) {
   write_bed(dir / "bed.vtkhdf");
   std::ofstream(dir / "track.gcode") << gcode;
   auto run = [&](const std::string& bound) {
-    const auto r = test::run_tool("lpbf-scan", (dir / "bed.vtkhdf").string() + " --gcode " +
-                                                   (dir / "track.gcode").string() + " -o " +
-                                                   (dir / ("out-" + bound + ".vtkhdf")).string() + " --report " +
-                                                   (dir / "r.json").string() + " -q --spot-diameter 60um --explicit-bound " +
-                                                   bound);
-    EXPECT_EQ(r.exit_code, 0) << r.err;
-    std::ifstream in(dir / "r.json");
-    return nlohmann::json::parse(in);
+    int code = 0;
+    auto j = scan_report(dir, "--spot-diameter 60um --explicit-bound " + bound, &code);
+    EXPECT_EQ(code, 0) << bound;
+    return j;
   };
   const auto table = run("table"), local = run("local");
   EXPECT_EQ(local["explicit_bound"], "local");
