@@ -1,6 +1,11 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages lpbf needs, only those that are missing (idempotent). Run as root.
 # Usage: bash scripts/install-deps.sh [--bench]   (--bench adds LIGGGHTS for the side-by-side benchmarks)
+#
+# Packages go in with --no-install-recommends: LIGGGHTS recommends ParaView, whose python3-paraview conflicts with
+# python3-vtk9, and apt resolves that by removing python3-vtk9 and with it libvtk9-dev, after which the project no
+# longer configures. Before installing, apt's simulation (apt-get -s) is read and the script refuses, naming the
+# packages, if apt would remove anything.
 set -euo pipefail
 
 packages=(
@@ -16,9 +21,11 @@ if [[ "${1:-}" == "--bench" ]]; then
   packages+=(liggghts hyperfine)
 fi
 
+installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
+
 missing=()
 for p in "${packages[@]}"; do
-  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+  if ! installed "$p"; then
     missing+=("$p")
   fi
 done
@@ -34,16 +41,37 @@ if [[ $(id -u) -ne 0 ]]; then
   exit 1
 fi
 
-# Debian 12's ParaView package conflicts with python3-vtk9, which libvtk9-dev needs.
-if dpkg-query -W -f='${Status}' python3-paraview 2>/dev/null | grep -q "install ok installed" &&
-   printf '%s\n' "${missing[@]}" | grep -qx libvtk9-dev; then
-  echo "install-deps: python3-paraview is installed and conflicts with libvtk9-dev (python3-vtk9)." >&2
-  echo "install-deps: remove it first: apt-get remove python3-paraview paraview" >&2
+export DEBIAN_FRONTEND=noninteractive
+apt_options=(-y -qq --no-install-recommends)
+apt-get update -qq
+
+# What would apt do? "Remv <package> [...]" lines in the simulation are packages it would remove to resolve a conflict.
+if ! simulation=$(apt-get -s "${apt_options[@]}" install "${missing[@]}" 2>&1); then
+  printf '%s\n' "$simulation" >&2
+  echo "install-deps: apt cannot install ${missing[*]} (its simulation failed, above); nothing was changed" >&2
+  exit 1
+fi
+mapfile -t removals < <(awk '$1 == "Remv" { print $2 }' <<<"$simulation")
+if ((${#removals[@]} > 0)); then
+  needed=()
+  for r in "${removals[@]}"; do
+    for p in "${packages[@]}"; do
+      [[ "$r" == "$p" ]] && needed+=("$r")
+    done
+  done
+  echo "install-deps: refusing: installing ${missing[*]} would make apt remove: ${removals[*]}" >&2
+  if ((${#needed[@]} > 0)); then
+    echo "install-deps: lpbf needs ${needed[*]}: the project would no longer configure or build" >&2
+  fi
+  if printf '%s\n' "${removals[@]}" | grep -qx -e python3-paraview -e python3-vtk9; then
+    echo "install-deps: Debian 12's python3-paraview conflicts with python3-vtk9, which libvtk9-dev needs;" >&2
+    echo "install-deps: ParaView and lpbf's build cannot share this system (remove python3-paraview, or use" >&2
+    echo "install-deps: ParaView from paraview.org or another machine to view the stage files)" >&2
+  fi
+  echo "install-deps: nothing was changed" >&2
   exit 1
 fi
 
 echo "install-deps: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-apt-get update -qq
-apt-get install -y -qq "${missing[@]}"
+apt-get install "${apt_options[@]}" "${missing[@]}"
 echo "install-deps: done"

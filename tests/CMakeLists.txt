@@ -42,3 +42,7 @@ endif()
 # The print's progress line (pipelines/progress.sh).
 add_test(NAME pipelines.progress COMMAND sh ${CMAKE_SOURCE_DIR}/pipelines/progress_test.sh)
 set_tests_properties(pipelines.progress PROPERTIES LABELS pipelines)
+# scripts/install-deps.sh against stand-ins for apt-get and dpkg-query: --no-install-recommends, and a refusal when
+# apt would remove a package (LIGGGHTS's recommended ParaView would take libvtk9-dev with it).
+add_test(NAME scripts.install-deps COMMAND sh ${CMAKE_SOURCE_DIR}/scripts/install-deps_test.sh)
+set_tests_properties(scripts.install-deps PROPERTIES LABELS scripts)
