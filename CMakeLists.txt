@@ -42,8 +42,37 @@ if(NOT LPBF_GIT_SHA)
 endif()
 configure_file(lib/core/version.hpp.in ${CMAKE_BINARY_DIR}/generated/core/version.hpp @ONLY)
 
+# Install layout (cmake --install build --prefix PREFIX; docs/INSTALL.md): the tools in PREFIX/bin, data, workflows
+# and pipelines in PREFIX/share/lpbf, docs in PREFIX/share/doc/lpbf. An installed tool finds its data relative to its
+# own executable (LPBF_DATA_FROM_BIN, lib/core/data_dir.cpp), so the prefix can move.
+include(GNUInstallDirs)
+set(LPBF_INSTALL_SHAREDIR ${CMAKE_INSTALL_DATADIR}/lpbf)
+foreach(dir CMAKE_INSTALL_BINDIR LPBF_INSTALL_SHAREDIR)
+  if(IS_ABSOLUTE "${${dir}}")
+    set(${dir}_FULL "${${dir}}")
+  else()
+    set(${dir}_FULL "/PREFIX/${${dir}}")  # any common root: only the relative path between the two counts
+  endif()
+endforeach()
+file(RELATIVE_PATH LPBF_DATA_FROM_BIN "${CMAKE_INSTALL_BINDIR_FULL}" "${LPBF_INSTALL_SHAREDIR_FULL}/data")
+file(RELATIVE_PATH LPBF_BIN_FROM_SHARE "${LPBF_INSTALL_SHAREDIR_FULL}" "${CMAKE_INSTALL_BINDIR_FULL}")
+
 add_subdirectory(lib)
 add_subdirectory(tools)
+
+install(TARGETS ${LPBF_TOOLS} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY data/ DESTINATION ${LPBF_INSTALL_SHAREDIR}/data)
+# The workflows, run from any directory with make -f PREFIX/share/lpbf/Makefile.workflow (outputs under the current
+# directory); installed.mk marks the copy as installed and says where the tools are.
+install(FILES Makefile.workflow DESTINATION ${LPBF_INSTALL_SHAREDIR})
+install(DIRECTORY pipelines/ DESTINATION ${LPBF_INSTALL_SHAREDIR}/pipelines USE_SOURCE_PERMISSIONS
+        PATTERN "*_test.*" EXCLUDE PATTERN "__pycache__" EXCLUDE)
+install(DIRECTORY scripts/ DESTINATION ${LPBF_INSTALL_SHAREDIR}/scripts USE_SOURCE_PERMISSIONS
+        PATTERN "*_test.*" EXCLUDE)
+configure_file(cmake/installed.mk.in ${CMAKE_BINARY_DIR}/generated/installed.mk @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/generated/installed.mk DESTINATION ${LPBF_INSTALL_SHAREDIR})
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR})
+install(FILES README.md CHANGELOG.md CITATION.cff LICENSE DESTINATION ${CMAKE_INSTALL_DOCDIR})
 
 # Our own switch: a dependency's config (seen with Debian's packages) may set BUILD_TESTING=OFF in the cache.
 option(LPBF_BUILD_TESTS "Build the GoogleTest suite" ON)

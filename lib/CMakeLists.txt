@@ -47,7 +47,10 @@ target_include_directories(lpbf PUBLIC
 # No errno from the math functions and no floating-point traps (lpbf never enables them): lets GCC inline sqrt and
 # turn the selects of the contact law into blends, so the DEM's contact loop runs in SIMD lanes.
 target_compile_options(lpbf PRIVATE ${LPBF_WARNINGS} -fno-math-errno -fno-trapping-math)
-target_compile_definitions(lpbf PUBLIC LPBF_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+# Where core/data_dir.cpp looks for the data after $LPBF_DATA_DIR: an installed share/lpbf/data, relative to the
+# executable's directory (LPBF_DATA_FROM_BIN, from the install layout), then the source tree's data/.
+target_compile_definitions(lpbf PRIVATE LPBF_DATA_DIR="${CMAKE_SOURCE_DIR}/data"
+                                        LPBF_DATA_FROM_BIN="${LPBF_DATA_FROM_BIN}")
 target_link_libraries(lpbf
   PUBLIC Eigen3::Eigen CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE lpbf_cgal ${POLYCLIPPING_LIBRARY} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus ${VTK_LIBRARIES})

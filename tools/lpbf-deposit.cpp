@@ -10,6 +10,7 @@
 #include "cli/fidelity.hpp"
 #include "cli/tool.hpp"
 #include "core/atomic_file.hpp"
+#include "core/data_dir.hpp"
 #include "core/error.hpp"
 #include "io/stage_file.hpp"
 #include "physics/material.hpp"
@@ -36,9 +37,7 @@ std::pair<SizeDistribution, std::vector<fs::path>> load_psd(const std::string& s
   fs::path path = spec;
   std::error_code ec;
   if (!fs::exists(path, ec) && path.extension().empty()) {
-    const char* env = std::getenv("LPBF_DATA_DIR");
-    const fs::path dir = env && *env ? fs::path(env) : fs::path(LPBF_DATA_DIR);
-    path = dir / "powders" / (spec + ".csv");
+    path = data_dir().path / "powders" / (spec + ".csv");
   }
   if (!fs::exists(path, ec)) throw UsageError("--psd: no such file or powder name (" + spec + ")");
   return {SizeDistribution::parse_csv(read_text_file(path), path.string()), {path}};

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "core/data_dir.hpp"
 #include "core/error.hpp"
 
 namespace lpbf::physics {
@@ -387,16 +388,7 @@ Material find_material(const std::string& name_or_path) {
                        (name_or_path.size() >= 5 && name_or_path.compare(name_or_path.size() - 5, 5, ".toml") == 0);
   if (is_path) return load_material(name_or_path);
   if (name_or_path.empty()) throw Error("find_material: empty material name");
-  std::filesystem::path dir;
-  if (const char* env = std::getenv("LPBF_DATA_DIR"); env != nullptr && *env != '\0') {
-    dir = env;
-  } else {
-#ifdef LPBF_DATA_DIR
-    dir = LPBF_DATA_DIR;
-#else
-    throw Error("find_material(" + name_or_path + "): no data directory (set LPBF_DATA_DIR)");
-#endif
-  }
+  const std::filesystem::path dir = data_dir().path;
   const std::filesystem::path file = dir / "materials" / (name_or_path + ".toml");
   if (!std::filesystem::exists(file)) {
     std::vector<std::string> names;

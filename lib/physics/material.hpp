@@ -61,7 +61,8 @@ struct Material {
 // Reads a material file; throws lpbf::Error naming the file and the missing or bad key.
 Material load_material(const std::filesystem::path& path);
 
-// "316L" -> data/materials/316L.toml (in LPBF_DATA_DIR, or $LPBF_DATA_DIR at run time); a path is read as is.
+// "316L" -> <data dir>/materials/316L.toml (core/data_dir.hpp: $LPBF_DATA_DIR, an installed share/lpbf/data, or the
+// source tree's data/); a path is read as is.
 Material find_material(const std::string& name_or_path);
 
 }  // namespace lpbf::physics

@@ -371,7 +371,7 @@ TEST_F(MaterialFile, FindMaterialResolvesNamesPathsAndTheEnvironmentOverride) {
   const std::optional<std::string> saved = old ? std::optional<std::string>(old) : std::nullopt;
   ::unsetenv("LPBF_DATA_DIR");
 
-  EXPECT_EQ(find_material("316L").name, "316L");  // via the LPBF_DATA_DIR compile definition
+  EXPECT_EQ(find_material("316L").name, "316L");  // via core/data_dir: the source tree's data/ from a build tree
   EXPECT_EQ(find_material(data_file("IN625").string()).name, "IN625");  // a path
   {
     const fs::path p = write("local.toml", kValidToml);
