@@ -11,21 +11,37 @@
 #   make -f Makefile.workflow tradeoff   the trade-off atlas (speed against accuracy) -> docs/figures/
 #   make -f Makefile.workflow clean      remove runs/ (distclean: also build/)
 # Stages are separate programs in build/bin that exchange HDF5 stage files; pipelines/*.mk hold the rules.
+# An installed copy (cmake --install; docs/INSTALL.md) runs from any directory with
+#   make -f PREFIX/share/lpbf/Makefile.workflow print
+# using the installed tools and data, never building; the runs go to runs/ under the current directory.
 .DEFAULT_GOAL := print
 .DELETE_ON_ERROR:
 .SECONDARY:
 .PHONY: deps build test validation sanitize clean distclean
 
-BUILD ?= build
-BIN   := $(BUILD)/bin
+# This makefile's directory (the source tree, or PREFIX/share/lpbf), and HERE, the prefix of its own files (data/,
+# pipelines/, scripts/) in the rules: empty when make runs in that directory, so the source tree's commands, and
+# the paths they record in the stage files, are as they always were; that directory with a slash from elsewhere.
+LPBF_HOME := $(patsubst %/,%,$(dir $(abspath $(firstword $(MAKEFILE_LIST)))))
+HERE := $(if $(filter $(LPBF_HOME),$(CURDIR)),,$(LPBF_HOME)/)
+# Installed beside this file by cmake --install (cmake/installed.mk.in): LPBF_INSTALLED and LPBF_INSTALLED_BIN.
+-include $(LPBF_HOME)/installed.mk
+
+BUILD ?= $(HERE)build
+BIN   := $(if $(LPBF_INSTALLED),$(LPBF_INSTALLED_BIN),$(BUILD)/bin)
 JOBS  ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
 deps:
-	bash scripts/install-deps.sh
+	bash $(HERE)scripts/install-deps.sh
 
+ifeq ($(LPBF_INSTALLED),yes)
+# No sources here: the tools in $(BIN) are used as they are.
+build test validation sanitize:
+	@echo "Makefile.workflow: $@ needs the source tree; this is an installed copy ($(LPBF_HOME))" >&2; exit 2
+else
 build:
-	cmake -S . -B $(BUILD) $(CMAKE_FLAGS)
+	cmake -S $(or $(HERE),.) -B $(BUILD) $(CMAKE_FLAGS)
 	cmake --build $(BUILD) -j$(JOBS)
 
 test: build
@@ -38,11 +54,12 @@ validation: build
 # 1 min to run on the 2-core box. CI runs it after the README's test command.
 SANITIZE_FLAGS := -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
 sanitize:
-	cmake -S . -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" \
+	cmake -S $(or $(HERE),.) -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS="$(SANITIZE_FLAGS)" \
 		-DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined"
 	cmake --build $(BUILD)-asan -j$(JOBS)
 	cd $(BUILD)-asan && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
 		ctest --output-on-failure -LE validation -j$(JOBS) --timeout 1800
+endif
 
 
 # Every run rule lives in pipelines/*.mk and depends on the tool binaries it uses, so a rebuilt tool re-runs
@@ -56,13 +73,24 @@ sanitize:
 #   tradeoff     the trade-off atlas: stability map, cost against error (tradeoff.mk) -> docs/figures/
 WORKFLOWS := print sweep reference reference-radius reference-diameter tracks stress-validation tradeoff
 .PHONY: $(WORKFLOWS)
+ifeq ($(LPBF_INSTALLED),yes)
+# stress-validation and tradeoff run test and benchmark programs that are not installed (and tradeoff writes the
+# source tree's docs/figures).
+stress-validation tradeoff:
+	@echo "Makefile.workflow: $@ needs the source tree's build; this is an installed copy ($(LPBF_HOME))" >&2; exit 2
+$(filter-out stress-validation tradeoff,$(WORKFLOWS)):
+	$(MAKE) -f $(firstword $(MAKEFILE_LIST)) $@-run
+else
 $(WORKFLOWS): build
 	$(MAKE) -f $(firstword $(MAKEFILE_LIST)) $@-run
+endif
 
--include $(wildcard pipelines/*.mk)
+-include $(wildcard $(HERE)pipelines/*.mk)
 
 clean:
 	rm -rf runs
 
 distclean: clean
+ifneq ($(LPBF_INSTALLED),yes)
 	rm -rf $(BUILD) $(BUILD)-asan
+endif

@@ -16,8 +16,8 @@
 # Every intermediate is kept: L<k>.deposited, L<k>.scraped, L<k>.scanned, L<k>.cooled, L<k>.stressed (.vtkhdf +
 # .json; the stress profile as L<k>.stress.csv), and part.stressed: the part cooled to 293 K and cut from the plate.
 .PHONY: print-run
-PRINT_CASE   ?= data/cases/print
-PRINT_PART   ?= data/parts/cube-1x1x0.6mm.stl
+PRINT_CASE   ?= $(HERE)data/cases/print
+PRINT_PART   ?= $(HERE)data/parts/cube-1x1x0.6mm.stl
 PRINT_RUN    ?= runs/print
 PRINT_LAYERS ?= 6
 PRINT_METHOD ?= geometric
@@ -38,7 +38,7 @@ PRINT_S := $(if $(filter yes,$(PRINT_STRESS)),5,4)
 PRINT_TOTAL := $(shell expr 2 + $(PRINT_LAYERS) \* $(PRINT_S) + $(if $(filter yes,$(PRINT_STRESS)),1,0))
 print_stage = $(shell expr 2 + \( $(1) - 1 \) \* $(PRINT_S) + $(2))
 # $(call print_progress,STAGE,WHAT)
-print_progress = $(if $(filter yes,$(PRINT_PROGRESS)),@sh pipelines/progress.sh $(PRINT_RUN) $(PRINT_T0) $(1) \
+print_progress = $(if $(filter yes,$(PRINT_PROGRESS)),@sh $(HERE)pipelines/progress.sh $(PRINT_RUN) $(PRINT_T0) $(1) \
 	$(PRINT_TOTAL) $(2),@:)
 
 print-run: $(PRINT_RUN)/report.json
@@ -117,6 +117,6 @@ PRINT_STRESS_PART := $(if $(filter yes,$(PRINT_STRESS)),$(PRINT_RUN)/part.stress
 $(PRINT_RUN)/report.json: $(PRINT_STRESS_LAYERS) $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_STRESS_PART) \
 		$(PRINT_RUN)/slice.json \
 		$(foreach k,$(PRINT_K),$(PRINT_RUN)/L$(k).cooled.vtkhdf $(PRINT_RUN)/L$(k).scanned.json) \
-		pipelines/print_report.py pipelines/plots.gp
-	$(if $(filter yes,$(PRINT_PROGRESS)),@sh pipelines/progress.sh --done $(PRINT_RUN) $(PRINT_T0))
-	$(Q)/usr/bin/python3 pipelines/print_report.py $(PRINT_RUN) $(PRINT_LAYERS)
+		$(HERE)pipelines/print_report.py $(HERE)pipelines/plots.gp
+	$(if $(filter yes,$(PRINT_PROGRESS)),@sh $(HERE)pipelines/progress.sh --done $(PRINT_RUN) $(PRINT_T0))
+	$(Q)/usr/bin/python3 $(HERE)pipelines/print_report.py $(PRINT_RUN) $(PRINT_LAYERS)

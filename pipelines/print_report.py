@@ -123,7 +123,8 @@ def main():
     write_csv("max_temperature.csv", ["time_s", "max_temperature_K"], rows_max)
     write_csv("consolidated_fraction.csv", ["time_s", "consolidated_fraction"], rows_fused)
     theory = report["theoretical_consolidated_fraction"] or 0.0
-    subprocess.run(["gnuplot", "-e", "run='%s'; theory=%g" % (run, theory), "pipelines/plots.gp"], check=True)
+    plots = os.path.relpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "plots.gp"))  # beside this script
+    subprocess.run(["gnuplot", "-e", "run='%s'; theory=%g" % (run, theory), plots], check=True)
     report["figures"] = ["central_point_temperature.png", "consolidated_fraction.png", "max_temperature.png"]
     stressed = os.path.join(run, "part.stressed.json")
     if os.path.exists(stressed):  # the stress stage ran (PRINT_STRESS=yes)

@@ -6,7 +6,7 @@
 #   summary.csv                     the maximum temperature of each beside the paper's ~5,000 K
 .PHONY: reference-run reference-diameter-run reference-radius-run
 REF_DIR  := runs/reference
-REF_CASE := data/cases/reference
+REF_CASE := $(HERE)data/cases/reference
 REF_SCAN  = $(BIN)/lpbf-scan $(REF_DIR)/scraped.vtkhdf --gcode $(REF_CASE)/reference.gcode --config $(REF_CASE)/reference.toml
 
 reference-run: $(REF_DIR)/summary.csv $(REF_DIR)/max_temperature.png
@@ -36,11 +36,11 @@ $(REF_DIR)/scanned_R30um.vtkhdf $(REF_DIR)/report_R30um.json &: $(REF_DIR)/scrap
 		--png $(REF_DIR)/surface_R30um.png
 
 $(REF_DIR)/summary.csv: $(REF_DIR)/report.json $(REF_DIR)/report_evaporation.json $(REF_DIR)/report_R30um.json \
-		pipelines/reference_summary.py
-	/usr/bin/python3 pipelines/reference_summary.py $(REF_DIR) $@
+		$(HERE)pipelines/reference_summary.py
+	/usr/bin/python3 $(HERE)pipelines/reference_summary.py $(REF_DIR) $@
 
-$(REF_DIR)/observables.csv: $(REF_DIR)/scanned.vtkhdf pipelines/scan_observables.py
-	/usr/bin/python3 pipelines/scan_observables.py $< $@
+$(REF_DIR)/observables.csv: $(REF_DIR)/scanned.vtkhdf $(HERE)pipelines/scan_observables.py
+	/usr/bin/python3 $(HERE)pipelines/scan_observables.py $< $@
 
-$(REF_DIR)/max_temperature.png: $(REF_DIR)/observables.csv pipelines/scan_observables.gp
-	gnuplot -e "csv='$<'; out='$@'" pipelines/scan_observables.gp
+$(REF_DIR)/max_temperature.png: $(REF_DIR)/observables.csv $(HERE)pipelines/scan_observables.gp
+	gnuplot -e "csv='$<'; out='$@'" $(HERE)pipelines/scan_observables.gp

@@ -38,6 +38,6 @@ $(SWEEP_RUN)/$(1).vtkhdf $(SWEEP_RUN)/$(1).json &: $(SWEEP_RUN)/L1.scraped.vtkhd
 endef
 $(foreach pt,$(SWEEP_POINTS),$(eval $(call SWEEP_POINT,$(pt))))
 
-$(SWEEP_RUN)/summary.csv: $(foreach pt,$(SWEEP_POINTS),$(SWEEP_RUN)/$(pt).json) pipelines/sweep_summary.py \
-		pipelines/sweep.gp
-	/usr/bin/python3 pipelines/sweep_summary.py $(SWEEP_RUN) $(SWEEP_POWER) $(SWEEP_SPEED) $(SWEEP_POINTS)
+$(SWEEP_RUN)/summary.csv: $(foreach pt,$(SWEEP_POINTS),$(SWEEP_RUN)/$(pt).json) $(HERE)pipelines/sweep_summary.py \
+		$(HERE)pipelines/sweep.gp
+	/usr/bin/python3 $(HERE)pipelines/sweep_summary.py $(SWEEP_RUN) $(SWEEP_POWER) $(SWEEP_SPEED) $(SWEEP_POINTS)

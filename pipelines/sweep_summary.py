@@ -33,8 +33,8 @@ def main():
         for r in sorted(rows, key=lambda r: r[1]):
             if r[0] == power:
                 f.write("%g,%.6g\n" % (r[1], r[2]))
-    subprocess.run(["gnuplot", "-e", "run='%s'; power=%g; speed=%g" % (run, power, speed), "pipelines/sweep.gp"],
-                   check=True)
+    plots = os.path.relpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "sweep.gp"))  # beside this script
+    subprocess.run(["gnuplot", "-e", "run='%s'; power=%g; speed=%g" % (run, power, speed), plots], check=True)
     os.replace(tmp, os.path.join(run, "summary.csv"))
     for r in rows:
         print("sweep: %5.0f W  %4.2f m/s  Tmax %6.0f K" % r[:3])

@@ -42,7 +42,7 @@ TRACKS_KEEP   ?= 0
 TRACKS_SPOT_DEFINITION ?= 1/e2
 TRACKS_SIZING_ABSORPTIVITY ?= 0.5
 TRACKS_SEED   ?= 1
-TRACKS_CASE   := data/cases/tracks
+TRACKS_CASE   := $(HERE)data/cases/tracks
 TRACKS_CONFIG := $(TRACKS_CASE)/tracks.toml
 TRACKS_CALIBRATION ?= $(TRACKS_CASE)/calibration.toml
 TRACKS_CAL_RUN ?= runs/tracks-calibrate
@@ -50,7 +50,7 @@ TRACKS_CAL_ABSORPTIVITIES ?= 0.35 0.45 0.55
 TRACKS_CAL_FACTORS ?= 1.5 2.5 3.5
 TRACKS_ET     ?= $(BIN)/lpbf-eagar-tsai
 TRACKS_SCAN_FLAGS ?=
-TRACKS_PY     := /usr/bin/python3 pipelines/tracks.py
+TRACKS_PY     := /usr/bin/python3 $(HERE)pipelines/tracks.py
 TRACKS_MAKEFILE := $(firstword $(MAKEFILE_LIST))
 TRACKS_SELECT := $(TRACKS_PY) select --input $(TRACKS) --set $(TRACKS_SET) --spot-definition $(TRACKS_SPOT_DEFINITION)
 TRACKS_TOOLS  := $(BIN)/lpbf-deposit $(BIN)/lpbf-scrape $(BIN)/lpbf-scan
@@ -102,7 +102,7 @@ $(TRACKS_RUN)/et.csv: $(TRACKS_RUN)/rows.csv $(TRACKS_ET) $(TRACKS_CONFIG) track
 	A=$$($(TRACKS_PY) absorptivity eagar-tsai --config $(TRACKS_CONFIG) --calibration $(TRACKS_CALIBRATION)) && \
 	$(call tracks_et,$<,$@,--absorptivity $$A)
 
-$(TRACKS_RUN)/rows.mk: $(TRACKS_RUN)/rows.csv $(TRACKS_RUN)/et-sizing.csv pipelines/tracks.py tracks-force
+$(TRACKS_RUN)/rows.mk: $(TRACKS_RUN)/rows.csv $(TRACKS_RUN)/et-sizing.csv $(HERE)pipelines/tracks.py tracks-force
 	$(TRACKS_PY) plan --rows $< --eagar-tsai $(TRACKS_RUN)/et-sizing.csv --run $(TRACKS_RUN) \
 		--config $(TRACKS_CONFIG) --calibration $(TRACKS_CALIBRATION) --seed $(TRACKS_SEED) -o $@
 
@@ -119,7 +119,7 @@ $(TRACKS_CAL_RUN)/et-fit.csv $(TRACKS_CAL_RUN)/et-fit.json &: $(TRACKS_CAL_RUN)/
 	$(TRACKS_ET) --csv $< -o $(TRACKS_CAL_RUN)/et-fit.csv --material $$M --spot-definition $(TRACKS_SPOT_DEFINITION) \
 		--fit-absorptivity --report $(TRACKS_CAL_RUN)/et-fit.json --quiet
 
-$(TRACKS_CAL_RUN)/rows.mk: $(TRACKS_CAL_RUN)/rows.csv $(TRACKS_CAL_RUN)/et-sizing.csv pipelines/tracks.py tracks-force
+$(TRACKS_CAL_RUN)/rows.mk: $(TRACKS_CAL_RUN)/rows.csv $(TRACKS_CAL_RUN)/et-sizing.csv $(HERE)pipelines/tracks.py tracks-force
 	$(TRACKS_PY) plan --rows $< --eagar-tsai $(TRACKS_CAL_RUN)/et-sizing.csv --run $(TRACKS_CAL_RUN) \
 		--absorptivity $(TRACKS_CAL_ABSORPTIVITIES) --melt-factor $(TRACKS_CAL_FACTORS) --seed $(TRACKS_SEED) -o $@
 endif
@@ -155,11 +155,11 @@ include $(TRACKS_ROWS_MK)
 endif
 
 # Step 3: the tables, report and figures of a tracks run; the calibration.
-$(TRACKS_RUN)/summary.csv: $(TRACKS_ROWS_TARGETS) $(TRACKS_RUN)/rows.csv $(TRACKS_RUN)/et.csv pipelines/tracks.py \
-		pipelines/tracks.gp $(TRACKS_CONFIG) $(wildcard $(TRACKS_CALIBRATION))
+$(TRACKS_RUN)/summary.csv: $(TRACKS_ROWS_TARGETS) $(TRACKS_RUN)/rows.csv $(TRACKS_RUN)/et.csv $(HERE)pipelines/tracks.py \
+		$(HERE)pipelines/tracks.gp $(TRACKS_CONFIG) $(wildcard $(TRACKS_CALIBRATION))
 	$(TRACKS_PY) summary --run $(TRACKS_RUN) --config $(TRACKS_CONFIG) --calibration $(TRACKS_CALIBRATION)
 
 $(TRACKS_CAL_RUN)/calibration.toml: $(TRACKS_ROWS_TARGETS) $(TRACKS_CAL_RUN)/rows.csv $(TRACKS_CAL_RUN)/et-fit.json \
-		pipelines/tracks.py
+		$(HERE)pipelines/tracks.py
 	$(TRACKS_PY) calibrate --run $(TRACKS_CAL_RUN) --et-fit $(TRACKS_CAL_RUN)/et-fit.json --source $(TRACKS) \
 		--tool-version "$$($(BIN)/lpbf-scan --version)" -o $@
