@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages lpbf needs, only those that are missing (idempotent). Run as root.
-# Usage: bash scripts/install-deps.sh [--bench]   (--bench adds LIGGGHTS for the side-by-side benchmarks)
+# Usage: bash scripts/install-deps.sh [--bench] [--fuzz]
+#   --bench adds LIGGGHTS for the side-by-side benchmarks; --fuzz adds clang with libFuzzer and the sanitizer
+#   runtimes for bench/fuzz.sh (clang 14's libFuzzer is part of libclang-rt-14-dev; libfuzzer-14-dev, a standalone
+#   libFuzzer.a, is not needed).
 #
 # Packages go in with --no-install-recommends: LIGGGHTS recommends ParaView, whose python3-paraview conflicts with
 # python3-vtk9, and apt resolves that by removing python3-vtk9 and with it libvtk9-dev, after which the project no
@@ -17,9 +20,13 @@ packages=(
 )
 # libopenblas0-serial: an optimised BLAS behind libblas.so.3 for CHOLMOD's supernodal factorisation in lpbf-stress
 # (Debian's reference BLAS makes the factorisation and its triangular solves 2-3x slower; docs/validation/stress.md).
-if [[ "${1:-}" == "--bench" ]]; then
-  packages+=(liggghts hyperfine)
-fi
+for option in "$@"; do
+  case "$option" in
+    --bench) packages+=(liggghts hyperfine) ;;
+    --fuzz) packages+=(clang libclang-rt-14-dev) ;;
+    *) echo "install-deps: unknown option '$option' (--bench, --fuzz)" >&2; exit 2 ;;
+  esac
+done
 
 installed() { dpkg-query -W -f='${Status}' "$1" 2>/dev/null | grep -q "install ok installed"; }
 

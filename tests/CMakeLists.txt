@@ -13,6 +13,11 @@ foreach(dir ${test_dirs})
     continue()
   endif()
   add_executable(test_${module} ${sources} ${CMAKE_CURRENT_SOURCE_DIR}/support/test_support.cpp)
+  # tests/fuzz: the fuzz targets' entry functions, which fuzz_corpus_test.cpp replays on the corpora and regressions.
+  # The libFuzzer mains there (fuzz_<target>.cpp) build only in tests/fuzz's own clang project (bench/fuzz.sh).
+  if(module STREQUAL "fuzz")
+    target_sources(test_${module} PRIVATE ${dir}/fuzz_targets.cpp)
+  endif()
   target_compile_options(test_${module} PRIVATE ${LPBF_WARNINGS})
   target_include_directories(test_${module} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(test_${module} PRIVATE lpbf GTest::gtest_main ${VTK_LIBRARIES})

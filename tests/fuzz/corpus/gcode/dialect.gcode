@@ -1,0 +1,16 @@
+%
+N10 G20 G91 (inches, relative)
+N20 G0 X0.01 Y0.02*25
+G1 Z0.001 F600
+m4 s95.5
+g1x0.04y0 ; exposed
+G1 X 0 Y 0.04
+G4 S0.002
+M3 S0
+G1 X-0.04
+M5
+G90 G21
+G0 Z0.5
+G4 P10
+M2
+%
