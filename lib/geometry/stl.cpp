@@ -86,13 +86,18 @@ std::string lower(std::string_view s) {
   return r;
 }
 
-TriangleMesh parse_binary(std::string_view bytes, double scale, std::size_t n, StlInfo* info) {
+TriangleMesh parse_binary(std::string_view bytes, double scale, std::size_t n, const std::string& name,
+                          StlInfo* info) {
   MeshBuilder builder(n);
   const char* p = bytes.data() + 84;
   for (std::size_t t = 0; t < n; ++t, p += 50) {
     Vec3 v[3];
-    for (int k = 0; k < 3; ++k)
+    for (int k = 0; k < 3; ++k) {
       v[k] = Vec3(read_f32(p + 12 + 12 * k), read_f32(p + 16 + 12 * k), read_f32(p + 20 + 12 * k)) * scale;
+      if (!v[k].allFinite())  // NaN or infinity in the file, as the ASCII reader refuses them
+        throw Error(name + ": malformed binary STL: triangle " + std::to_string(t + 1) + " (byte " +
+                    std::to_string(84 + 50 * t) + ") has a coordinate that is not finite");
+    }
     builder.face(v[0], v[1], v[2], 0);
   }
   if (info) *info = {true, n, 1};
@@ -187,9 +192,9 @@ double stl_unit_scale(StlUnits units) {
 TriangleMesh parse_stl(std::string_view bytes, double scale, const std::string& name, StlInfo* info) {
   if (bytes.size() >= 84) {
     const std::size_t n = read_u32(bytes.data() + 80);
-    if (84 + 50 * n == bytes.size()) return parse_binary(bytes, scale, n, info);
+    if (84 + 50 * n == bytes.size()) return parse_binary(bytes, scale, n, name, info);
     if (!starts_with_solid(bytes)) {
-      if (84 + 50 * n < bytes.size()) return parse_binary(bytes, scale, n, info);  // trailing bytes: tolerated
+      if (84 + 50 * n < bytes.size()) return parse_binary(bytes, scale, n, name, info);  // trailing bytes: tolerated
       throw Error(name + ": truncated binary STL (header says " + std::to_string(n) + " triangles, " +
                   std::to_string(84 + 50 * n) + " bytes expected, file has " + std::to_string(bytes.size()) + ")");
     }
