@@ -41,15 +41,24 @@ struct Prefix {
 constexpr std::array<Prefix, 8> prefixes{{
     {"G", 1e9}, {"M", 1e6}, {"k", 1e3}, {"c", 1e-2}, {"m", 1e-3}, {"u", 1e-6}, {"\u00b5", 1e-6}, {"n", 1e-9}}};
 
-Dimension scaled(Dimension d, int p) {
-  return {static_cast<std::int8_t>(d.m * p), static_cast<std::int8_t>(d.kg * p), static_cast<std::int8_t>(d.s * p),
-          static_cast<std::int8_t>(d.K * p), static_cast<std::int8_t>(d.rad * p)};
+// Exponents are kept within +-99 (far beyond any physical unit), so they fit Dimension's int8 and "m^256" is
+// refused rather than wrapped round to a dimensionless number.
+constexpr int max_exponent = 99;
+
+std::int8_t exponent(int e, std::string_view whole) {
+  if (e < -max_exponent || e > max_exponent)
+    throw UsageError("unit exponent out of range in '" + std::string(whole) + "'");
+  return static_cast<std::int8_t>(e);
 }
 
-Dimension plus(Dimension a, Dimension b) {
-  return {static_cast<std::int8_t>(a.m + b.m), static_cast<std::int8_t>(a.kg + b.kg),
-          static_cast<std::int8_t>(a.s + b.s), static_cast<std::int8_t>(a.K + b.K),
-          static_cast<std::int8_t>(a.rad + b.rad)};
+Dimension scaled(Dimension d, int p, std::string_view whole) {
+  return {exponent(d.m * p, whole), exponent(d.kg * p, whole), exponent(d.s * p, whole), exponent(d.K * p, whole),
+          exponent(d.rad * p, whole)};
+}
+
+Dimension plus(Dimension a, Dimension b, std::string_view whole) {
+  return {exponent(a.m + b.m, whole), exponent(a.kg + b.kg, whole), exponent(a.s + b.s, whole),
+          exponent(a.K + b.K, whole), exponent(a.rad + b.rad, whole)};
 }
 
 const Unit* find_named(std::string_view symbol) {
@@ -65,10 +74,12 @@ Quantity parse_term(std::string_view term, std::string_view whole) {
   std::string_view symbol = term;
   if (caret != std::string_view::npos) {
     symbol = term.substr(0, caret);
-    auto exponent = term.substr(caret + 1);
-    auto [ptr, ec] = std::from_chars(exponent.data(), exponent.data() + exponent.size(), power);
-    if (ec != std::errc{} || ptr != exponent.data() + exponent.size())
+    auto digits = term.substr(caret + 1);
+    auto [ptr, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), power);
+    if (ec != std::errc{} || ptr != digits.data() + digits.size())
       throw UsageError("bad exponent in unit '" + std::string(whole) + "'");
+    if (power < -max_exponent || power > max_exponent)
+      throw UsageError("unit exponent out of range in '" + std::string(whole) + "'");
   } else if (!term.empty() && (term.back() == '2' || term.back() == '3')) {
     power = term.back() - '0';
     symbol = term.substr(0, term.size() - 1);
@@ -93,7 +104,7 @@ Quantity parse_term(std::string_view term, std::string_view whole) {
     }
     if (!found) throw UsageError("unknown unit '" + std::string(symbol) + "' in '" + std::string(whole) + "'");
   }
-  return {std::pow(factor, power), scaled(dim, power)};
+  return {std::pow(factor, power), scaled(dim, power, whole)};
 }
 
 Quantity parse_unit(std::string_view unit) {
@@ -107,7 +118,7 @@ Quantity parse_unit(std::string_view unit) {
       if (!term.empty() && term != "1") {
         auto q = parse_term(term, unit);
         total.value *= sign > 0 ? q.value : 1.0 / q.value;
-        total.dimension = plus(total.dimension, scaled(q.dimension, sign));
+        total.dimension = plus(total.dimension, scaled(q.dimension, sign, unit), unit);
       } else if (term.empty() && i != 0) {
         throw UsageError("malformed unit '" + std::string(unit) + "'");
       }
@@ -138,6 +149,10 @@ Quantity parse(std::string_view text) {
   if (!std::isfinite(number)) throw UsageError("'" + std::string(text) + "' is not finite");
   auto unit = trim(std::string_view(ptr, static_cast<std::size_t>(end - ptr)));
   auto u = parse_unit(unit);
+  // "1mm^-99" overflows the conversion factor, "1nm^99" underflows it to 0; "1e308GW" overflows the value.
+  if (!std::isfinite(u.value) || u.value == 0.0)
+    throw UsageError("unit '" + std::string(unit) + "' is out of range");
+  if (!std::isfinite(number * u.value)) throw UsageError("'" + std::string(text) + "' is out of range");
   return {number * u.value, u.dimension, unit.empty()};
 }
 

@@ -83,6 +83,20 @@ TEST(Units, MalformedValuesAreRefused) {
   EXPECT_THROW(parse("nan"), lpbf::UsageError);
 }
 
+// Found by fuzzing (bench/fuzz.sh; tests/fuzz/regressions/units): values and exponents out of range are refused,
+// not returned as infinity or zero, and an exponent never wraps round Dimension's int8 ("m^256" is not a number).
+TEST(Units, OutOfRangeValuesAndExponentsAreRefused) {
+  EXPECT_THROW(parse("7min^626"), lpbf::UsageError);
+  EXPECT_THROW(parse("1m^256"), lpbf::UsageError);
+  EXPECT_THROW(parse("1W^1000000000"), lpbf::UsageError);
+  EXPECT_THROW(parse("1m^50*m^50"), lpbf::UsageError);
+  EXPECT_THROW(parse("1Gm^40"), lpbf::UsageError);    // factor overflows: 1e360
+  EXPECT_THROW(parse("1e308GW"), lpbf::UsageError);
+  EXPECT_THROW(parse("1nm^99/s"), lpbf::UsageError);  // factor underflows to 0
+  EXPECT_DOUBLE_EQ(parse("2m^3").value, 2.0);
+  EXPECT_EQ(parse("1m^99").dimension.m, 99);
+}
+
 TEST(Units, ListsOfQuantities) {
   auto v = parse_list_as("1mm,0.5mm,200um", length, "--extent");
   ASSERT_EQ(v.size(), 3u);
