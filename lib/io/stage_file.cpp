@@ -233,6 +233,9 @@ struct Reader {
     Handle a(H5Aopen(obj, name, H5P_DEFAULT), H5Aclose);
     Handle type(H5Aget_type(a.get()), H5Tclose);
     if (H5Tget_class(type.get()) != H5T_STRING) fail(std::string("attribute '") + name + "' is not a string");
+    Handle space(H5Aget_space(a.get()), H5Sclose);
+    if (H5Sget_simple_extent_npoints(space.get()) != 1)
+      fail(std::string("attribute '") + name + "' is not a single string");
     if (H5Tis_variable_str(type.get()) > 0) {
       Handle mem(H5Tcopy(H5T_C_S1), H5Tclose);
       H5Tset_size(mem.get(), H5T_VARIABLE);
@@ -295,6 +298,13 @@ struct Reader {
     if (static_cast<hsize_t>(rank) != want_rank || (cols != 0 && dims[1] != cols))
       fail("dataset " + path + " has the wrong shape");
     const hsize_t rows = dims[0];
+    // A corrupt file can declare far more rows than it stores (chunks never written read as fill values): refuse
+    // what the file could not hold even at deflate's best ratio (about 1000:1) instead of allocating it.
+    hsize_t file_size = 0;
+    H5Fget_filesize(root, &file_size);
+    const hsize_t row_bytes = std::max<hsize_t>(cols, 1) * H5Tget_size(mem_type);
+    if (rows > (1100 * file_size + (hsize_t{64} << 20)) / row_bytes)
+      fail("dataset " + path + " declares " + std::to_string(rows) + " rows, more than the file can hold (corrupt?)");
     out.resize(static_cast<std::size_t>(rows * std::max<hsize_t>(cols, 1)));
     if (rows > 0 && H5Dread(d.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
       fail("cannot read dataset " + path + " (file truncated or corrupt?)");
@@ -306,12 +316,21 @@ struct Reader {
     return d.valid() ? attr_string(d.get(), "unit", false) : std::string();
   }
 
+  // A value read into one variable must be one element (scalar, or an array of one): HDF5 writes them all.
+  void require_single(hid_t dataset, const std::string& path) const {
+    Handle space(H5Dget_space(dataset), H5Sclose);
+    const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+    if (n != 1) fail("dataset " + path + " holds " + std::to_string(n) + " values, not one");
+  }
+
   double scalar_double(const std::string& path) const {
     std::vector<double> v;
     if (!exists(path.c_str())) fail("missing dataset " + path);
     Handle d(H5Dopen2(root, path.c_str(), H5P_DEFAULT), H5Dclose);
+    if (!d.valid()) fail("cannot open dataset " + path);
+    require_single(d.get(), path);
     double value = 0.0;
-    if (!d.valid() || H5Dread(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, &value) < 0)
+    if (H5Dread(d.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, &value) < 0)
       fail("cannot read " + path);
     return value;
   }
@@ -319,8 +338,10 @@ struct Reader {
   std::int64_t scalar_int(const std::string& path) const {
     if (!exists(path.c_str())) fail("missing dataset " + path);
     Handle d(H5Dopen2(root, path.c_str(), H5P_DEFAULT), H5Dclose);
+    if (!d.valid()) fail("cannot open dataset " + path);
+    require_single(d.get(), path);
     std::int64_t value = 0;
-    if (!d.valid() || H5Dread(d.get(), H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, &value) < 0)
+    if (H5Dread(d.get(), H5T_NATIVE_INT64, H5S_ALL, H5S_ALL, H5P_DEFAULT, &value) < 0)
       fail("cannot read " + path);
     return value;
   }
@@ -328,8 +349,10 @@ struct Reader {
   std::string text(const std::string& path) const {
     if (!exists(path.c_str())) return {};
     Handle d(H5Dopen2(root, path.c_str(), H5P_DEFAULT), H5Dclose);
+    if (!d.valid()) fail("cannot open dataset " + path);
     Handle type(H5Dget_type(d.get()), H5Tclose);
     if (H5Tget_class(type.get()) != H5T_STRING) fail(path + " is not text");
+    require_single(d.get(), path);
     if (H5Tis_variable_str(type.get()) > 0) {
       Handle mem(H5Tcopy(H5T_C_S1), H5Tclose);
       H5Tset_size(mem.get(), H5T_VARIABLE);
