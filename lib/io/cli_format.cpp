@@ -295,6 +295,7 @@ LayerGeometry read_ascii(Scanner& scanner, const Header& h, double unit, const s
     if (c.name == "LAYER") {
       GeometryLayer layer;
       layer.z = n.next() * unit;
+      if (!std::isfinite(layer.z)) n.fail("z out of range for $$UNITS");
       n.expect_end();
       g.layers.push_back(std::move(layer));
     } else if (c.name == "POLYLINE" || c.name == "HATCHES") {
@@ -312,6 +313,7 @@ LayerGeometry read_ascii(Scanner& scanner, const Header& h, double unit, const s
         for (long long k = 0; k < count; ++k) {
           const double x = n.next() * unit;
           const double y = n.next() * unit;
+          if (!std::isfinite(x) || !std::isfinite(y)) n.fail("coordinate out of range for $$UNITS");
           p.points.emplace_back(x, y);
         }
         n.expect_end();
@@ -325,6 +327,7 @@ LayerGeometry read_ascii(Scanner& scanner, const Header& h, double unit, const s
         for (long long k = 0; k < 2 * count; ++k) {
           const double x = n.next() * unit;
           const double y = n.next() * unit;
+          if (!std::isfinite(x) || !std::isfinite(y)) n.fail("coordinate out of range for $$UNITS");
           hs.ends.emplace_back(x, y);
         }
         n.expect_end();
@@ -402,6 +405,7 @@ LayerGeometry read_binary(std::string_view bytes, const Header& h, double unit, 
         r.need(4, at, ci);
         GeometryLayer l;
         l.z = static_cast<double>(r.f32()) * unit;
+        if (!std::isfinite(l.z)) r.fail(at, "layer z is not finite");
         g.layers.push_back(std::move(l));
         break;
       }
@@ -409,6 +413,7 @@ LayerGeometry read_binary(std::string_view bytes, const Header& h, double unit, 
         r.need(2, at, ci);
         GeometryLayer l;
         l.z = static_cast<double>(r.u16()) * unit;
+        if (!std::isfinite(l.z)) r.fail(at, "layer z is not finite");
         g.layers.push_back(std::move(l));
         break;
       }
@@ -437,6 +442,7 @@ LayerGeometry read_binary(std::string_view bytes, const Header& h, double unit, 
           const double x = is_long ? static_cast<double>(r.f32()) : short_coord();
           const double y = is_long ? static_cast<double>(r.f32()) : short_coord();
           pt = Vec2(x * unit, y * unit);
+          if (!pt.allFinite()) r.fail(at, "polyline point is not finite");
         }
         l.polylines.push_back(std::move(p));
         break;
@@ -462,6 +468,7 @@ LayerGeometry read_binary(std::string_view bytes, const Header& h, double unit, 
           const double x = is_long ? static_cast<double>(r.f32()) : short_coord();
           const double y = is_long ? static_cast<double>(r.f32()) : short_coord();
           pt = Vec2(x * unit, y * unit);
+          if (!pt.allFinite()) r.fail(at, "hatch end is not finite");
         }
         l.hatches.push_back(std::move(hs));
         break;
