@@ -445,7 +445,12 @@ class Parser {
     const double ratio = 1.0 - options_.arc_tolerance / r0;
     double max_step = ratio <= -1.0 ? kPi : 2.0 * std::acos(ratio);
     max_step = std::min(max_step, 0.5 * kPi);
-    const auto n = static_cast<std::size_t>(std::max(1.0, std::ceil(std::abs(sweep) / max_step)));
+    // A huge radius makes the step tiny (0 once acos sees 1): refuse an arc of more chords than any real path has.
+    const double chords = std::max(1.0, std::ceil(std::abs(sweep) / max_step));
+    if (!(chords <= 1e5))
+      fail("arc of radius " + std::to_string(r0 / kMillimetre) +
+           " mm needs more than 100000 chords at the arc tolerance");
+    const auto n = static_cast<std::size_t>(chords);
     const MoveKind kind = laser_on_ ? MoveKind::expose : MoveKind::jump;
     const double power = laser_on_ ? power_ : 0.0;
     for (std::size_t k = 1; k < n; ++k) {
