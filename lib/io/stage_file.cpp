@@ -302,9 +302,10 @@ struct Reader {
     // what the file could not hold even at deflate's best ratio (about 1000:1) instead of allocating it.
     hsize_t file_size = 0;
     H5Fget_filesize(root, &file_size);
-    const hsize_t row_bytes = std::max<hsize_t>(cols, 1) * H5Tget_size(mem_type);
-    if (rows > (1100 * file_size + (hsize_t{64} << 20)) / row_bytes)
-      fail("dataset " + path + " declares " + std::to_string(rows) + " rows, more than the file can hold (corrupt?)");
+    const hsize_t limit = (1100 * file_size + (hsize_t{64} << 20)) / H5Tget_size(mem_type);  // elements
+    if (std::max<hsize_t>(cols, 1) > limit || rows > limit / std::max<hsize_t>(cols, 1))
+      fail("dataset " + path + " declares " + std::to_string(rows) + " x " + std::to_string(std::max<hsize_t>(cols, 1)) +
+           " values, more than the file can hold (corrupt?)");
     out.resize(static_cast<std::size_t>(rows * std::max<hsize_t>(cols, 1)));
     if (rows > 0 && H5Dread(d.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()) < 0)
       fail("cannot read dataset " + path + " (file truncated or corrupt?)");

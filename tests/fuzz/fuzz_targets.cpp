@@ -5,6 +5,7 @@
 #include <hdf5.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
@@ -132,7 +133,7 @@ enum Mutation : std::uint8_t {
   fixed_string,      // a fixed-length string dataset of the same shape
   vlen_string,       // variable-length strings
   other_type,        // float32, int8, big-endian uint64, big-endian float64 or opaque bytes
-  huge,              // 2^20..2^49 rows, chunked and never written (a few bytes in the file)
+  huge,              // 2^20..2^49 rows (or columns), chunked and never written (a few bytes in the file)
   poison,            // NaN, infinities, negative, huge and raw values
   empty,             // zero rows
   mutation_count
@@ -213,12 +214,14 @@ class StageWriter {
         rank = 2;
         dims[1] = in_.u8() % 6;
         break;
-      case huge:
+      case huge: {  // rows, or (bit 7) columns of a rank-2 dataset
         rank = std::max(rank, 1);
-        dims[0] = hsize_t{1} << (20 + in_.u8() % 30);
+        const std::uint8_t b = in_.u8();
+        dims[rank == 2 && (b & 0x80) ? 1 : 0] = hsize_t{1} << (20 + (b & 0x7f) % 30);
         if (rank == 2) dims[1] = std::max<hsize_t>(dims[1], 1);
         chunked_unwritten = true;
         break;
+      }
       case empty:
         rank = std::max(rank, 1);
         dims[0] = 0;
@@ -233,7 +236,8 @@ class StageWriter {
              H5Sclose};
     Id plist{H5Pcreate(H5P_DATASET_CREATE), H5Pclose};
     if (chunked_unwritten) {
-      hsize_t chunk[3] = {1024, dims[1], dims[2]};
+      hsize_t chunk[3];
+      for (int k = 0; k < 3; ++k) chunk[k] = std::clamp<hsize_t>(dims[k], 1, 1024);
       H5Pset_chunk(plist.id, rank, chunk);
     }
 
