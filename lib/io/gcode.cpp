@@ -387,6 +387,7 @@ class Parser {
     };
     const Vec2 to(target('X', pos_.x()), target('Y', pos_.y()));
     const double z = target('Z', z_);
+    if (!to.allFinite() || !std::isfinite(z)) fail("coordinate out of range (relative moves overflow)");
 
     if (motion_ == 0 || motion_ == 1) {
       change_z(z);
@@ -480,9 +481,13 @@ class Parser {
   bool layer_from_z_ = false;
 };
 
+// Room for any finite double in fixed notation: DBL_MAX has 309 integer digits, plus sign, point and decimals.
+using NumberBuffer = std::array<char, 400>;
+
 // Shortest text that reads back as the same double.
 std::string shortest(double v) {
-  std::array<char, 64> buf{};
+  if (!std::isfinite(v)) throw Error("G-code writer: value " + std::to_string(v) + " is not finite");
+  NumberBuffer buf{};
   const auto [end, ec] = std::to_chars(buf.data(), buf.data() + buf.size(), v);
   if (ec != std::errc()) throw Error("cannot format number");
   std::string s(buf.data(), end);
@@ -497,8 +502,10 @@ std::string shortest(double v) {
 
 // Metres -> mm with 6 decimals (1 nm), trailing zeros trimmed.
 std::string mm6(double metres) {
-  std::array<char, 64> buf{};
-  std::snprintf(buf.data(), buf.size(), "%.6f", metres / kMillimetre);
+  const double mm = metres / kMillimetre;
+  if (!std::isfinite(mm)) throw Error("G-code writer: coordinate " + std::to_string(metres) + " m is not finite in mm");
+  NumberBuffer buf{};
+  std::snprintf(buf.data(), buf.size(), "%.6f", mm);
   std::string s = buf.data();
   while (s.back() == '0') s.pop_back();
   if (s.back() == '.') s.pop_back();

@@ -69,6 +69,39 @@ void check_laser_path(const io::LaserPath& path, const char* reader) {
   }
 }
 
+// What writing a path as G-code and reading it back must keep: the exposures and dwells one for one, and the extent
+// of every point and z to the writer's precision (1 nm; a huge value exactly). The reader may add jumps (to a layer's
+// start), so jumps are not counted.
+struct PathSummary {
+  std::size_t exposures = 0, dwells = 0;
+  std::array<double, 6> extent{HUGE_VAL, HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL, -HUGE_VAL};  // x, y, z lo; hi
+
+  explicit PathSummary(const io::LaserPath& path) {
+    auto add = [&](double v, int k) {
+      extent[k] = std::min(extent[k], v);
+      extent[k + 3] = std::max(extent[k + 3], v);
+    };
+    for (const auto& layer : path.layers) {
+      add(layer.z, 2);
+      add(layer.start.x(), 0);
+      add(layer.start.y(), 1);
+      for (const auto& m : layer.moves) {
+        exposures += m.kind == io::MoveKind::expose;
+        dwells += m.kind == io::MoveKind::dwell;
+        add(m.to.x(), 0);
+        add(m.to.y(), 1);
+      }
+    }
+  }
+  bool same_as(const PathSummary& o) const {
+    if (exposures != o.exposures || dwells != o.dwells) return false;
+    for (int k = 0; k < 6; ++k)
+      if (!(extent[k] == o.extent[k] || std::abs(extent[k] - o.extent[k]) <= 1e-9 + 1e-12 * std::abs(extent[k])))
+        return false;
+    return true;
+  }
+};
+
 void check_geometry(const io::LayerGeometry& g) {
   for (const auto& layer : g.layers) {
     require(std::isfinite(layer.z), "CLI: non-finite layer z");
@@ -579,11 +612,14 @@ int fuzz_gcode(const std::uint8_t* data, std::size_t size) {
       refused(e);
       return 0;
     }
+    io::LaserPath again;
     try {
-      (void)io::parse_gcode(written, options);
+      again = io::parse_gcode(written, options);
     } catch (const Error& e) {
       throw FuzzFailure(std::string("G-code: the writer's output does not read back: ") + e.what());
     }
+    require(PathSummary(path).same_as(PathSummary(again)),
+            "G-code: the writer's output reads back as another path (exposures, dwells or extent differ)");
     return 0;
   }
   return 0;
