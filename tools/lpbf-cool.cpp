@@ -132,6 +132,8 @@ int main(int argc, char** argv) {
     r["implicit"] = {{"steps", w.steps},
                      {"passes", w.passes},
                      {"cg_iterations", w.cg_iterations},
+                     {"unconverged_steps", w.unconverged_steps},
+                     {"worst_unconverged_change_K", w.worst_unconverged_change},
                      {"cg_iterations_per_step", w.steps > 0 ? double(w.cg_iterations) / double(w.steps) : 0.0}};
     std::ostringstream msg;
     msg.precision(4);

@@ -81,7 +81,8 @@ int main(int argc, char** argv) {
   app.add_option("--boundary", boundary, "Lateral boundaries: periodic or walls")
       ->check(CLI::IsMember({"periodic", "walls"}))
       ->capture_default_str();
-  cli::add_quantity(app, "--layer-thickness", o.layer_thickness, units::length, "Layer thickness");
+  cli::add_quantity(app, "--layer-thickness", o.layer_thickness, units::length, "Layer thickness")
+      ->check(cli::ranges::layer_thickness());
   cli::add_quantity(app, "--substrate-thickness", o.substrate_thickness, units::length,
                     "Substrate lattice depth for layer 1 (0: a bare plane at z = 0)");
   cli::add_quantity(app, "--substrate-spacing", o.substrate_spacing, units::length,
@@ -176,6 +177,10 @@ int main(int argc, char** argv) {
     if (!input.empty()) {
       previous = io::read_stage_file(input);
       prev = &previous;
+      // A bed: a layer is laid on a bed (cooled, scanned, or powder only), not on a stress or part file.
+      if (previous.stage == "stress" || previous.stage == "extract")
+        throw Error(input + ": is a '" + previous.stage + "' file; lpbf-deposit lays a layer on a bed (a cooled bed, "
+                    "from lpbf-cool)");
       // A print's shared config gives --extent to every layer: accept it when it is the previous bed's.
       const Vec3 size = previous.box.hi - previous.box.lo;
       if (app.count("--extent") &&

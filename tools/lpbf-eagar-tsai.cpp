@@ -185,9 +185,9 @@ int main(int argc, char** argv) {
   auto* speed_opt = cli::add_quantity(app, "--speed", speed, units::speed, "One case: scan speed");
   auto* spot_opt = cli::add_quantity(app, "--spot-diameter", spot_diameter, units::length,
                                      "One case: laser spot diameter, read by --spot-definition");
-  power_opt->default_str("");
-  speed_opt->default_str("");
-  spot_opt->default_str("");
+  power_opt->default_str("")->check(cli::ranges::laser_power());
+  speed_opt->default_str("")->check(cli::ranges::scan_speed());
+  spot_opt->default_str("")->check(cli::ranges::spot_diameter());
   app.add_option("--spot-definition", spot_definition,
                  "What the spot diameter measures: 1/e2 | d4sigma (both 2w) | fwhm | support (Gusarov's 2R, same "
                  "second moment); in a batch, the default for rows without a spot_definition")

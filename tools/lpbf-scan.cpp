@@ -53,11 +53,19 @@ int main(int argc, char** argv) {
   app.add_option("--gcode", gcode_path, "Laser path, G-code ('-': stdin)")->required()->type_name("FILE");
   app.add_option("-o,--output", out_path, "Scanned bed, .vtkhdf")->required()->type_name("FILE");
   app.add_option("--layer", layer, "Layer of the path to scan (default: the bed's layer index)");
-  cli::add_quantity(app, "--power", power, units::power, "Override the exposure power (default: the G-code's S)");
-  cli::add_quantity(app, "--speed", speed, units::speed, "Override the exposure speed (default: the G-code's F)");
+  cli::add_quantity(app, "--power", power, units::power, "Override the exposure power (default: the G-code's S)")
+      ->check(cli::ranges::laser_power());
+  cli::add_quantity(app, "--speed", speed, units::speed, "Override the exposure speed (default: the G-code's F)")
+      ->check(cli::ranges::scan_speed());
   cli::add_quantity(app, "--jump-speed", jump_speed, units::speed, "Speed of G0 jumps");
+  std::string dwell_p = "ms";
+  app.add_option("--dwell-p", dwell_p,
+                 "What the G-code's G4 P counts: ms (Marlin and what lpbf-slice writes) | s (RS274/NGC, LinuxCNC)")
+      ->check(CLI::IsMember({"ms", "s"}))
+      ->capture_default_str();
   cli::add_quantity(app, "--spot-diameter", spot_diameter, units::length,
-                    "Laser spot diameter, read by --spot-definition");
+                    "Laser spot diameter, read by --spot-definition")
+      ->check(cli::ranges::spot_diameter());
   app.add_option("--spot-definition", spot_definition,
                  "What --spot-diameter measures: 1/e2 | d4sigma (both 2w of a Gaussian) | fwhm | support (Gusarov's "
                  "2R); either source then has the beam's second moment")
@@ -121,8 +129,19 @@ int main(int argc, char** argv) {
   return tool.run(argc, argv, [&](cli::Tool& t) {
     const std::string preset = fidelity.apply(t.app());
     if (!(spot_diameter > 0)) throw UsageError("--spot-diameter must be positive");
-    if (absorptivity > 1) throw UsageError("--absorptivity must lie in [0, 1]");
-    if (powder_absorptivity > 1) throw UsageError("--powder-absorptivity must lie in [0, 1]");
+    // Fractions of the incident power: a reflectivity of 1 reflects everything (Gusarov's solution divides by 1 - rho).
+    const auto fraction = [&](const char* option, double value, bool one_allowed) {
+      if (t.app().count(option) == 0) return;
+      if (!(value >= 0.0 && (one_allowed ? value <= 1.0 : value < 1.0)))
+      {
+        std::ostringstream m;
+        m << option << " must lie in [0, 1" << (one_allowed ? "]" : ")") << ", got " << value;
+        throw UsageError(m.str());
+      }
+    };
+    fraction("--absorptivity", absorptivity, true);
+    fraction("--powder-absorptivity", powder_absorptivity, true);
+    fraction("--reflectivity", reflectivity, false);
     if (safety <= 0 || safety > 1) throw UsageError("--safety must be in (0, 1]");
     std::vector<fs::path> inputs{bed_path};
     if (gcode_path != "-") inputs.push_back(gcode_path);
@@ -163,6 +182,7 @@ int main(int argc, char** argv) {
                   "'; lpbf-scan needs a scraped or cooled bed, or a bare plate (run lpbf-scrape first)");
     io::GcodeReadOptions gopt;
     gopt.jump_speed = jump_speed;
+    gopt.dwell_p = dwell_p == "s" ? io::GcodeReadOptions::DwellP::seconds : io::GcodeReadOptions::DwellP::milliseconds;
     gopt.source_name = gcode_path == "-" ? "<stdin>" : gcode_path;
     const io::LaserPath path = io::read_gcode(gcode_path, gopt);
     const auto material = thermal_options.find_material(bed);
@@ -274,6 +294,7 @@ int main(int argc, char** argv) {
     r["time_step_s"] = res.time_step;
     r["steps"] = res.steps;
     r["scan_time_s"] = res.scan_time;
+    r["simulated_time_s"] = res.simulated_time;
     r["scanned_length_m"] = res.scanned_length;
     r["mean_active_particles"] = res.mean_active_particles;
     r["integration_wall_time_s"] = res.integration_wall_time;

@@ -26,6 +26,9 @@ int main(int argc, char** argv) {
     t.check_outputs({input}, {output});
     o.use_layer_top = app.count("--height") == 0;
     const auto bed = io::read_stage_file(input);
+    // A deposited bed (or one scraped already: scraping again is idempotent); after the scan the layer is fused.
+    if (bed.stage != "deposit" && bed.stage != "scrape")
+      throw Error(input + ": is a '" + bed.stage + "' file; lpbf-scrape scrapes a deposited bed (from lpbf-deposit)");
     stages::ScrapeResult res;
     try {
       res = stages::scrape(bed, o);

@@ -71,7 +71,8 @@ int main(int argc, char** argv) {
   app.add_option("--place", place, "Placement on the plate: origin (min corner at 0,0), center, keep")
       ->capture_default_str();
   lpbf::cli::add_quantity_list(app, "--offset", offset, units::length, 2, "x,y shift after placement");
-  lpbf::cli::add_quantity(app, "--layer-thickness", o.layer_thickness, units::length, "Layer thickness");
+  lpbf::cli::add_quantity(app, "--layer-thickness", o.layer_thickness, units::length, "Layer thickness")
+      ->check(lpbf::cli::ranges::layer_thickness());
   lpbf::cli::add_quantity(app, "--simplify", o.simplify_tolerance, units::length,
                           "Douglas-Peucker tolerance on the slice contours (0: exact slices)");
   app.add_option("--strategy", strategy, "Scan strategy: meander, stripes or chessboard")->capture_default_str();
@@ -94,16 +95,22 @@ int main(int argc, char** argv) {
   lpbf::cli::add_quantity(app, "--beam-offset", o.contours.beam_offset, units::length,
                           "Beam compensation: the first contour pass is the slice offset inward by this");
   app.add_flag("--contours-after-hatch", contours_after, "Expose the contours after the hatches");
-  auto* power_opt = lpbf::cli::add_quantity(app, "--power", power, units::power, "Laser power (contours and hatches)");
-  auto* speed_opt = lpbf::cli::add_quantity(app, "--speed", speed, units::speed, "Scan speed (contours and hatches)");
+  lpbf::cli::add_quantity(app, "--power", power, units::power, "Laser power (contours and hatches)")
+      ->check(lpbf::cli::ranges::laser_power());
+  lpbf::cli::add_quantity(app, "--speed", speed, units::speed, "Scan speed (contours and hatches)")
+      ->check(lpbf::cli::ranges::scan_speed());
   auto* cpower = lpbf::cli::add_quantity(app, "--contour-power", o.styles.contour_power, units::power,
-                                         "Contour laser power (default --power)");
+                                         "Contour laser power (default --power)")
+                     ->check(lpbf::cli::ranges::laser_power());
   auto* cspeed = lpbf::cli::add_quantity(app, "--contour-speed", o.styles.contour_speed, units::speed,
-                                         "Contour scan speed (default --speed)");
+                                         "Contour scan speed (default --speed)")
+                     ->check(lpbf::cli::ranges::scan_speed());
   auto* hpower = lpbf::cli::add_quantity(app, "--hatch-power", o.styles.hatch_power, units::power,
-                                         "Hatch laser power (default --power)");
+                                         "Hatch laser power (default --power)")
+                     ->check(lpbf::cli::ranges::laser_power());
   auto* hspeed = lpbf::cli::add_quantity(app, "--hatch-speed", o.styles.hatch_speed, units::speed,
-                                         "Hatch scan speed (default --speed)");
+                                         "Hatch scan speed (default --speed)")
+                     ->check(lpbf::cli::ranges::scan_speed());
   lpbf::cli::add_quantity(app, "--jump-speed", o.styles.jump_speed, units::speed, "Jump (G0) speed");
   o.recoat_time = 10.0;
   lpbf::cli::add_quantity(app, "--recoat-time", o.recoat_time, units::duration,
@@ -116,8 +123,6 @@ int main(int argc, char** argv) {
     o.hatch.strategy = geometry::parse_strategy(strategy);
     o.contours_after_hatch = contours_after;
     // --power/--speed set both build styles; --contour-*/--hatch-* override them
-    (void)power_opt;
-    (void)speed_opt;
     if (cpower->empty()) o.styles.contour_power = power;
     if (hpower->empty()) o.styles.hatch_power = power;
     if (cspeed->empty()) o.styles.contour_speed = speed;

@@ -12,6 +12,7 @@
 
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/interrupt.hpp"
 #include "core/version.hpp"
 
 namespace fs = std::filesystem;
@@ -122,6 +123,7 @@ int Tool::run(int argc, char** argv, const std::function<void(Tool&)>& body) {
       AtomicFile probe(report_path_);  // fails early if the report's directory does not exist
     }
     const double start = now_seconds();
+    interrupt::install_handlers();
     body(*this);
     if (!report_path_.empty()) {
       report_["tool"] = name_;
@@ -134,6 +136,9 @@ int Tool::run(int argc, char** argv, const std::function<void(Tool&)>& body) {
   } catch (const UsageError& e) {
     std::cerr << name_ << ": error: " << e.what() << "\n" << "Run with --help for more information.\n";
     return 2;
+  } catch (const Interrupted& e) {
+    std::cerr << name_ << ": " << e.what() << "\n";
+    return 128 + e.signal;
   } catch (const Error& e) {
     std::cerr << name_ << ": error: " << e.what() << "\n";
     return 1;
@@ -195,6 +200,39 @@ CLI::Option* add_quantity(CLI::App& app, const std::string& name, double& target
   option->type_name("QTY[" + units::si_unit(dimension) + "]");
   return option;
 }
+
+CLI::Validator plausible(units::Dimension dimension, double lo, double hi, const std::string& what,
+                         const std::string& range_text) {
+  const std::string range =
+      range_text.empty() ? units::format_si(lo, dimension) + " to " + units::format_si(hi, dimension) : range_text;
+  return CLI::Validator(
+      [=](std::string& text) -> std::string {
+        units::Quantity q;
+        try {
+          q = units::parse(text);
+        } catch (const UsageError&) {
+          return "";  // the option's own parser names the problem
+        }
+        if (!q.bare && !(q.dimension == dimension)) return "";
+        if (q.value >= lo && q.value <= hi) return "";
+        std::string message = text + " is not a plausible " + what + " (expected " + range + ")";
+        if (q.bare && dimension != units::dimensionless) {
+          message += "; a number without a unit is read in " + units::si_unit(dimension);
+          if (dimension == units::length) message += " (did you mean " + text + "um or " + text + "mm?)";
+        }
+        return message;
+      },
+      range, "plausible " + what);
+}
+
+namespace ranges {
+CLI::Validator laser_power() { return plausible(units::power, 1e-3, 1e4, "laser power", "1 mW to 10 kW"); }
+CLI::Validator scan_speed() { return plausible(units::speed, 1e-4, 50.0, "scan speed", "0.1 mm/s to 50 m/s"); }
+CLI::Validator spot_diameter() {
+  return plausible(units::length, 1e-6, 5e-3, "laser spot diameter", "1 um to 5 mm");
+}
+CLI::Validator layer_thickness() { return plausible(units::length, 1e-6, 2e-3, "layer thickness", "1 um to 2 mm"); }
+}  // namespace ranges
 
 CLI::Option* add_quantity_list(CLI::App& app, const std::string& name, std::vector<double>& target,
                                units::Dimension dimension, std::size_t count, const std::string& description) {

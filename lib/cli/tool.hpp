@@ -61,6 +61,22 @@ class Tool {
 CLI::Option* add_quantity(CLI::App& app, const std::string& name, double& target, units::Dimension dimension,
                           const std::string& description);
 
+// A plausibility check for a quantity option, `->check(cli::plausible(units::length, 1e-6, 5e-3, "a laser spot
+// diameter"))`: a value outside [lo, hi] (SI) is a usage error that says what range was expected and, for a number
+// given without a unit, that it was read in SI ("--spot-diameter 60" is 60 m). Malformed text passes through to the
+// option's own parser, which names the problem.
+// `range_text` says the range in the units users think in ("1 um to 5 mm"; default: SI).
+CLI::Validator plausible(units::Dimension dimension, double lo, double hi, const std::string& what,
+                         const std::string& range_text = "");
+
+// The ranges the tools share (one place, so the slicer and the scan agree on what a laser power is).
+namespace ranges {
+CLI::Validator laser_power();    // 1 mW to 10 kW
+CLI::Validator scan_speed();     // 0.1 mm/s to 50 m/s
+CLI::Validator spot_diameter();  // 1 um to 5 mm
+CLI::Validator layer_thickness();  // 1 um to 2 mm
+}  // namespace ranges
+
 // A comma-separated list of quantities: "--extent 1mm,1mm". `count` = 0 accepts any length.
 CLI::Option* add_quantity_list(CLI::App& app, const std::string& name, std::vector<double>& target,
                                units::Dimension dimension, std::size_t count, const std::string& description);

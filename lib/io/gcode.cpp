@@ -362,11 +362,12 @@ class Parser {
       double seconds = 0.0;
       if (param('P') && param('S')) fail("G4 with both P and S");
       if (param('P'))
-        seconds = *param('P') * 1e-3;
+        seconds = *param('P') * (options_.dwell_p == GcodeReadOptions::DwellP::milliseconds ? 1e-3 : 1.0);
       else if (param('S'))
         seconds = *param('S');
       else
-        fail("G4 without P (ms) or S (s)");
+        fail(options_.dwell_p == GcodeReadOptions::DwellP::milliseconds ? "G4 without P (ms) or S (s)"
+                                                                              : "G4 without P (s) or S (s)");
       if (seconds < 0.0) fail("negative dwell time");
       record(MoveKind::dwell, pos_, laser_on_ ? power_ : 0.0, 0.0, seconds);
       return;

@@ -20,6 +20,9 @@ struct GcodeReadOptions {
   double jump_speed = 5.0;              // m/s for G0 (G-code has no rapid feed rate)
   double arc_tolerance = 1e-6;          // m, chord error of linearised arcs
   std::string source_name = "<gcode>";  // for messages
+  // What G4 P counts: milliseconds (Marlin, Smoothieware, Klipper, grbl's "P<ms>" dialects; what lpbf-slice
+  // writes) or seconds (RS274/NGC, LinuxCNC, Fanuc with a decimal point). G4 S is seconds in either.
+  enum class DwellP { milliseconds, seconds } dwell_p = DwellP::milliseconds;
 };
 
 LaserPath parse_gcode(std::string_view text, const GcodeReadOptions& options);

@@ -16,6 +16,7 @@
 #include <unordered_set>
 
 #include "core/error.hpp"
+#include "core/interrupt.hpp"
 
 namespace lpbf::mechanics {
 namespace {
@@ -635,6 +636,7 @@ void solve_increments(const Equilibrium& eq, State& st, Load& load, const SolveO
                       const std::function<void(int, const SolveReport&)>& after) {
   std::vector<Vec3> last_step;
   for (int k = 1; k <= steps; ++k) {
+    interrupt::throw_if_interrupted();
     const std::vector<Vec3> before = st.u;
     for (std::size_t i = 0; i < last_step.size(); ++i) st.u[i] += last_step[i];  // prescribed ones are reset
     set_load(k, load);

@@ -24,6 +24,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/interrupt.hpp"
 #include "core/triple.hpp"
 #include "physics/contact_hertz_mindlin.hpp"
 #include "stages/deposit.hpp"
@@ -225,6 +226,7 @@ class Sediment {
     bool settled = false;
     bool synced = true;  // velocities at the full step (false: the second half-kick is deferred to the next kick)
     while (step < limit) {
+      if (step % 64 == 0) interrupt::throw_if_interrupted();
       // Velocity Verlet (kick, drift, forces, kick) as LIGGGHTS' nve/sphere; the closing half-kick of a step is
       // fused with the opening one of the next unless the velocities are needed (samples, the end).
       float vmax2 = 0.f;

@@ -19,6 +19,7 @@
 #include <string>
 
 #include "core/error.hpp"
+#include "core/interrupt.hpp"
 #include "stages/deposit.hpp"
 
 namespace lpbf::stages {
@@ -563,6 +564,7 @@ std::vector<Vec3> drop_and_roll(const Particles& floor, const io::Box& box, doub
   out.reserve(diameters.size());
   std::size_t stuck = 0;
   for (double d : diameters) {
+    interrupt::throw_if_interrupted();
     const double r = 0.5 * d;
     double x, y;
     if (periodic) {

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "core/error.hpp"
+#include "core/interrupt.hpp"
 #include "core/units.hpp"
 #include "physics/latent_heat.hpp"
 
@@ -580,6 +581,31 @@ io::StageFile bricked(const io::StageFile& in) {
   return out;
 }
 
+// The run's limits the report warns of: the property fits exceeded, the pool at the bed's bottom, implicit steps
+// unconverged, a layer packed denser than the source model takes, an energy ledger that does not close.
+void warn_of_limits(ScanResult& res, const thermal::BedNetwork& bn, const ScanMaterial& material) {
+  if (res.max_temperature > res.property_limit)
+    res.warnings.push_back("the maximum temperature " + fmt(res.max_temperature) + " K lies above the range of the '" +
+                           material.name + "' property fits (" + fmt(res.property_limit) +
+                           " K): k and c were held at their values there");
+  if (res.implicit.unconverged_steps > 0)
+    res.warnings.push_back(std::to_string(res.implicit.unconverged_steps) + " of " +
+                           std::to_string(res.implicit.steps) +
+                           " implicit steps used up their enthalpy passes unconverged (the last pass still moved a "
+                           "temperature by " +
+                           fmt(res.implicit.worst_unconverged_change) + " K): shorten the steps");
+  if (res.track_median.depth_reaches_bottom)
+    res.warnings.push_back("a track's fused zone reaches the bottom of the bed: its depth is a lower bound");
+  if (res.ledger.relative_error() > 1e-6)
+    res.warnings.push_back("the energy ledger does not close: conservation error " + fmt(res.ledger.conservation_error()) +
+                           ", source error " + fmt(res.ledger.source_error()));
+  if (bn.measured_solid_fraction > thermal::BedNetwork::max_solid_fraction)
+    res.warnings.push_back("the powder layer's particles fill " + fmt(bn.measured_solid_fraction) +
+                           " of its volume (area x thickness " + fmt(bn.layer_thickness) +
+                           " m): the source model took " + fmt(thermal::BedNetwork::max_solid_fraction) +
+                           "; check the bed's layer thickness");
+}
+
 ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const ScanMaterial& material,
                 const ScanOptions& o) {
   // --- the bed, the layer's path and their checks
@@ -733,6 +759,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     for (std::size_t i = 0; i < n; ++i) all_indices[i] = static_cast<std::uint32_t>(i);
   }
   while (t < t_end * (1.0 - 1e-12)) {
+    interrupt::throw_if_interrupted();
     while (seg < segs.size() && segs[seg].t1 <= t * (1.0 + 1e-12) + 1e-18) ++seg;
     const Segment* s = seg < segs.size() ? &segs[seg] : nullptr;
     if (s) tracks.at_segment(seg, res.tracks);
@@ -852,15 +879,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     res.track_median.depth = median(d);
     res.track_median.length = median(l);
   }
-  if (res.max_temperature > res.property_limit)
-    res.warnings.push_back("the maximum temperature " + fmt(res.max_temperature) + " K lies above the range of the '" +
-                           material.name + "' property fits (" + fmt(res.property_limit) +
-                           " K): k and c were held at their values there");
-  if (res.track_median.depth_reaches_bottom)
-    res.warnings.push_back("a track's fused zone reaches the bottom of the bed: its depth is a lower bound");
-  if (led.relative_error() > 1e-6)
-    res.warnings.push_back("the energy ledger does not close: conservation error " + fmt(led.conservation_error()) +
-                           ", source error " + fmt(led.source_error()));
+  warn_of_limits(res, bn, material);
   obs["max_temperature"] = ob_tmax;
   if (!o.probes.empty()) obs["probe_temperature"] = ob_probe;
   obs["melt_pool_size"] = ob_pool;

@@ -70,7 +70,11 @@ Solver::Solver(const Network& network, const Properties& properties, std::vector
   k_.resize(T_.size());
   dE_.assign(T_.size(), 0.0);
   for (std::size_t i = 0; i < T_.size(); ++i) {
-    if (!std::isfinite(T_[i]) || T_[i] <= 0.0) diverged(i, T_[i]);
+    if (!std::isfinite(T_[i]) || T_[i] <= 0.0) {
+      std::ostringstream m;
+      m << "thermal solver: particle index " << i << " starts at T = " << T_[i] << " K (not a temperature)";
+      throw Error(m.str());
+    }
     H_[i] = net_.heat_mass[i] * props_.enthalpy.enthalpy(T_[i]);
     h0_sum_ += H_[i];
     H0_.push_back(H_[i]);
@@ -158,7 +162,15 @@ double Solver::surface_power(std::size_t s, double dt, double heat_capacity) {
   return radiation + evaporation;
 }
 
-void Solver::diverged(std::size_t i, double value) const {
+void Solver::diverged(std::size_t i, double value, const std::vector<double>& Q) const {
+  // A non-finite source diverges the temperatures too: name it rather than blame the time step.
+  for (std::size_t j = 0; j < Q.size(); ++j)
+    if (!std::isfinite(Q[j])) {
+      std::ostringstream m;
+      m << "thermal step at t = " << time_ << " s: the heat source gives particle index " << j << " the power " << Q[j]
+        << " W (not finite: check the source's parameters)";
+      throw Error(m.str());
+    }
   std::ostringstream m;
   m << "thermal solution diverged at t = " << time_ << " s: particle index " << i << " reached T = " << value
     << " K (limit " << opt_.divergence_temperature << " K); reduce the time step";
@@ -327,8 +339,8 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
   if (opt_.surface.emissivity > 0.0 || opt_.surface.evaporation) surface_losses_explicit(dt, active, t_hi, t_lo, t_sum);
   if (!(t_hi < limit && t_lo > 0.0 && std::isfinite(t_sum))) {
     for (std::size_t i = 0; i < T_.size(); ++i)
-      if (!(T_[i] > 0.0 && T_[i] < limit)) diverged(i, T_[i]);
-    diverged(0, t_hi);
+      if (!(T_[i] > 0.0 && T_[i] < limit)) diverged(i, T_[i], Q);
+    diverged(0, t_hi, Q);
   }
   source_ += source * dt;
   for (std::uint32_t i : moved_) local_bound_.moved(i, T_);
@@ -457,6 +469,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
   Eigen::VectorXd Hn = Eigen::Map<const Eigen::VectorXd>(H_.data(), static_cast<Eigen::Index>(n));
   Eigen::VectorXd q = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
   if (!Q.empty()) q = Eigen::Map<const Eigen::VectorXd>(Q.data(), static_cast<Eigen::Index>(n));
+  if (!q.allFinite()) diverged(0, 0.0, Q);  // names the source (the solve would only fail to converge)
   // Iterate: (C^k/dt + L) T* = C^k T^k/dt - (H^k - H^n)/dt + Q + G_b T_b, then the enthalpy from the fluxes of
   // T*: H^{k+1} = H^n + dt (Q + G_b (T_b - T*) - L T*). That equals H^k + C^k (T* - T^k) when the solve is exact;
   // written with the fluxes, Σ H^{k+1} - Σ H^n = dt (Σ Q - Σ_b G_b (T*_i - T_b)) holds to round-off whatever the
@@ -513,6 +526,10 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
     }
     Hk = Hnext;
     if (change < opt_.iteration_tolerance) break;
+    if (enthalpy && pass + 1 == passes) {
+      ++work_.unconverged_steps;
+      work_.worst_unconverged_change = std::max(work_.worst_unconverged_change, change);
+    }
   }
   // Energy booked with the solved T*: Σ(H^{n+1} - H^n) = dt (Σ Q - Σ_b G_b (T*_i - T_b)) to round-off.
   for (std::size_t b = 0; b < net_.bath_particle.size(); ++b) {
@@ -523,7 +540,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
   for (std::size_t i = 0; i < n; ++i) {
     const auto e = static_cast<Eigen::Index>(i);
     const double Ti = Tk[e];
-    if (!(Ti > 0.0 && Ti < opt_.divergence_temperature)) diverged(i, Ti);
+    if (!(Ti > 0.0 && Ti < opt_.divergence_temperature)) diverged(i, Ti, Q);
     T_[i] = Ti;
     H_[i] = enthalpy ? Hk[e] : net_.heat_mass[i] * props_.enthalpy.enthalpy(Ti);
     k_[i] = props_.conductivity(Ti);
@@ -762,7 +779,9 @@ BedNetwork build_bed_network(const io::StageFile& bed, const BedNetworkOptions& 
   for (const auto& pr : pairs) contacts_interior += interior[pr.i] + interior[pr.j];
   const double area = (bhi.x() - blo.x()) * (bhi.y() - blo.y());
   const auto nl = static_cast<double>(bn.layer_particles);
-  bn.solid_fraction = thickness > 0.0 && nl > 0 ? std::min(0.95, v_layer / (area * thickness)) : 0.6;
+  bn.measured_solid_fraction = thickness > 0.0 && nl > 0 ? v_layer / (area * thickness) : 0.0;
+  bn.solid_fraction = thickness > 0.0 && nl > 0 ? std::min(BedNetwork::max_solid_fraction, bn.measured_solid_fraction)
+                                                : 0.6;
   bn.coordination = n_interior >= 100 ? contacts_interior / static_cast<double>(n_interior)
                     : nl > 0           ? std::max(1.0, contacts_layer / nl)
                                        : 6.0;

@@ -167,8 +167,12 @@ class Solver {
   double stored_latent_energy(const std::vector<std::uint32_t>& particles) const;
   const Properties& properties() const { return props_; }
   // The implicit steps' work: steps, enthalpy passes (one linear solve each) and CG iterations over all of them.
+  // Steps whose enthalpy passes ran out (max_iterations) before the linearisation converged, and the largest
+  // temperature change (K) the last pass of such a step still made: the scan and cooling reports warn of them.
   struct ImplicitWork {
     long steps = 0, passes = 0, cg_iterations = 0;
+    long unconverged_steps = 0;
+    double worst_unconverged_change = 0.0;
   };
   const ImplicitWork& implicit_work() const { return work_; }
 
@@ -176,7 +180,8 @@ class Solver {
   void step_explicit(double dt, const std::vector<double>& Q, const Subset* active);
   void surface_losses_explicit(double dt, const Subset* active, double& hi, double& lo, double& sum);
   void step_implicit(double dt, const std::vector<double>& Q);
-  [[noreturn]] void diverged(std::size_t i, double value) const;
+  // Throws: a non-finite source (Q) named as such, else the divergence of particle i, blamed on the time step.
+  [[noreturn]] void diverged(std::size_t i, double value, const std::vector<double>& Q) const;
 
   const Network& net_;
   const Properties& props_;
@@ -306,7 +311,9 @@ struct BedNetwork {
   double layer_top = 0.0, layer_thickness = 0.0;     // m, of the current layer (thickness 0: a bare plate)
   double d50 = 0.0, d32 = 0.0;                       // m: median diameter (non-substrate), Sauter diameter (layer)
   double substrate_spacing = 0.0;                    // m (0: no substrate lattice)
-  double solid_fraction = 0.6, coordination = 6.0;   // of the layer
+  double solid_fraction = 0.6, coordination = 6.0;   // of the layer (the solid fraction at most max_solid_fraction)
+  double measured_solid_fraction = 0.0;              // the layer's particle volume / (area x thickness), unclamped
+  static constexpr double max_solid_fraction = 0.95; // Gusarov's extinction 1.5(1-e)/(e d32) needs a porosity e > 0
   double pipe_factor = 1.0;                          // s = c π/z
   std::size_t isolated_linked = 0;                   // rattlers linked to their nearest neighbour
   Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();         // domain: the box, or the particles' bounds

@@ -406,5 +406,23 @@ TEST(Gcode, malformed_input_errors_name_the_line) {
             std::string::npos);
 }
 
+// G4 P counts milliseconds by default (Marlin, Smoothieware, Klipper, and what format_gcode writes), seconds with
+// DwellP::seconds (RS274/NGC, LinuxCNC); G4 S is seconds either way.
+TEST(Gcode, dwell_p_is_milliseconds_by_default_and_seconds_when_asked) {
+  const std::string text = ";LAYER:1 Z:0.03\nG4 P250\nG4 S0.5\n";
+  GcodeReadOptions options;
+  for (auto [unit, p_seconds] : {std::pair{GcodeReadOptions::DwellP::milliseconds, 0.25},
+                                 std::pair{GcodeReadOptions::DwellP::seconds, 250.0}}) {
+    options.dwell_p = unit;
+    const LaserPath path = parse_gcode(text, options);
+    ASSERT_EQ(path.layers.size(), 1u);
+    const auto& moves = path.layers[0].moves;
+    ASSERT_EQ(moves.size(), 2u);
+    EXPECT_EQ(moves[0].kind, MoveKind::dwell);
+    EXPECT_DOUBLE_EQ(moves[0].duration, p_seconds);
+    EXPECT_DOUBLE_EQ(moves[1].duration, 0.5);
+  }
+}
+
 }  // namespace
 }  // namespace lpbf::io

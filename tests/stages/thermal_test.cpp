@@ -227,6 +227,66 @@ TEST(Thermal, divergence_is_detected) {
       Error);
 }
 
+// A NaN in the source (e.g. Gusarov's solution at a reflectivity of 1) is named as the source's, in both schemes;
+// the old message blamed the time step ("diverged ... reduce the time step").
+TEST(Thermal, a_non_finite_source_is_named_not_blamed_on_the_time_step) {
+  Network n = lattice(3, 3, 3, 20e-6, 8000);
+  auto props = constant_properties(20, 500, steel);
+  for (Scheme s : {Scheme::explicit_euler, Scheme::implicit_euler}) {
+    SolverOptions o;
+    o.scheme = s;
+    Solver solver(n, props, std::vector<double>(n.size(), 303.0), o);
+    std::vector<double> Q(n.size(), 0.0);
+    Q[13] = std::nan("");
+    try {
+      solver.step(solver.stable_time_step(), Q);
+      ADD_FAILURE() << "a NaN source was integrated";
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("heat source gives particle index 13"), std::string::npos) << what;
+      EXPECT_EQ(what.find("time step"), std::string::npos) << what;
+    }
+  }
+  // An initial temperature that is not one is refused at construction, not reported as a divergence.
+  std::vector<double> T(n.size(), 303.0);
+  T[4] = -1.0;
+  try {
+    Solver solver(n, props, T, SolverOptions{});
+    ADD_FAILURE() << "a negative temperature was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("starts at T = -1"), std::string::npos) << e.what();
+  }
+}
+
+// The implicit enthalpy loop stops at max_iterations passes; a step that needed more is counted (and the scan and
+// cooling reports warn of it) instead of passing in silence. Long steps through the melting range need several
+// passes: one pass leaves them unconverged, the default 30 converge every step.
+TEST(Thermal, implicit_steps_that_run_out_of_enthalpy_passes_are_counted) {
+  const double d = 20e-6, rho = 8000;
+  Network n = lattice(6, 4, 4, d, rho);
+  auto props = make_properties([](double T) { return 6.38 + 1.9e-2 * T - 2.45e-6 * T * T; },
+                               [](double T) { return 459.29 + 0.1329 * T; }, steel, 200, 8000, 1.0);
+  std::vector<double> Q(n.size(), 0.0);
+  Q[n.size() - 3] = 0.5;
+  for (int passes : {1, 30}) {
+    SolverOptions o;
+    o.scheme = Scheme::implicit_euler;
+    o.max_iterations = passes;
+    Solver solver(n, props, std::vector<double>(n.size(), 1600.0), o);
+    const double dt = 50 * solver.stable_time_step();
+    for (int i = 0; i < 40; ++i) solver.step(dt, Q);
+    const auto& w = solver.implicit_work();
+    std::printf("%d passes: %ld of %ld steps unconverged, worst %.3g K\n", passes, w.unconverged_steps, w.steps,
+                w.worst_unconverged_change);
+    if (passes == 1) {
+      EXPECT_GT(w.unconverged_steps, 0);
+      EXPECT_GT(w.worst_unconverged_change, o.iteration_tolerance);
+    } else {
+      EXPECT_EQ(w.unconverged_steps, 0);
+    }
+  }
+}
+
 TEST(Thermal, bed_network_uses_cell_heat_capacity_calibrated_pipes_and_contact_radius) {
   // 4 x 4 substrate cells (2 rows) under 4 x 4 x 1 touching powder spheres, spacing d.
   io::StageFile bed;

@@ -20,7 +20,8 @@ namespace fs = std::filesystem;
 namespace {
 
 // 16 x 8 columns of 10 µm: 4 rows of substrate, 3 of powder (simple cubic lattices).
-void write_bed(const fs::path& path, const std::string& stage = "scrape") {
+// `powder_radius` other than 5 µm overlaps (or thins) the powder lattice.
+void write_bed(const fs::path& path, const std::string& stage = "scrape", double powder_radius = 5e-6) {
   io::StageFile f;
   f.stage = stage;
   f.material = "316L";
@@ -33,8 +34,8 @@ void write_bed(const fs::path& path, const std::string& stage = "scrape") {
   for (int k = -ns; k < np; ++k)
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i)
-        f.particles.add(Vec3((i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d), r,
-                        7950 * 4.0 / 3.0 * std::numbers::pi * r * r * r, 303.0,
+        f.particles.add(Vec3((i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d), k < 0 ? r : powder_radius,
+                        7950 * 4.0 / 3.0 * std::numbers::pi * std::pow(k < 0 ? r : powder_radius, 3), 303.0,
                         k < 0 ? State::substrate : State::powder, id++, k < 0 ? 0 : 1);
   io::write_stage_file(path, f);
 }
@@ -258,4 +259,68 @@ TEST(ScanTool, local_explicit_bound_takes_fewer_steps_for_the_same_peak) {
   EXPECT_LT(local["steps"].get<double>(), 0.8 * table["steps"].get<double>())
       << local["steps"] << " vs " << table["steps"];
   EXPECT_LT(local["energy_conservation_error"].get<double>(), 1e-9);
+}
+
+// Implausible parameters, found as a new user would try them (issue 14), are refused with the option named, exit 2
+// and no output; the plausible neighbour of each runs, so the refusal is the range's, not the option's.
+TEST(ScanTool, implausible_fractions_powers_speeds_and_unitless_spots_are_refused) {
+  test::TempDir dir;
+  write_bed(dir / "bed.vtkhdf");
+  std::ofstream(dir / "track.gcode") << gcode;
+  const std::pair<const char*, const char*> refused[] = {
+      {"--absorptivity 1.2", "--absorptivity"},   {"--absorptivity -0.5", "--absorptivity"},
+      {"--reflectivity 1", "--reflectivity"},     {"--reflectivity 1.5", "--reflectivity"},
+      {"--powder-absorptivity 2", "--powder-absorptivity"},
+      {"--power 0", "--power"},                   {"--power 0W", "--power"},
+      {"--speed 0", "--speed"},                   {"--speed 0m/s", "--speed"},
+      {"--spot-diameter 60", "60um"},             {"--spot-diameter 0.06", "--spot-diameter"},
+  };
+  for (const auto& [extra, named] : refused) {
+    int code = 0;
+    EXPECT_TRUE(scan_report(dir, extra, &code).is_null()) << extra;
+    EXPECT_EQ(code, 2) << extra;
+    const auto r = test::run_tool("lpbf-scan", (dir / "bed.vtkhdf").string() + " --gcode " +
+                                                   (dir / "track.gcode").string() + " -o " +
+                                                   (dir / "out.vtkhdf").string() + " " + extra);
+    EXPECT_NE(r.err.find(named), std::string::npos) << extra << ": " << r.err;
+    EXPECT_FALSE(fs::exists(dir / "out.vtkhdf")) << extra;
+  }
+  for (const char* extra : {"--absorptivity 0.35", "--reflectivity 0.7", "--power 5W", "--speed 0.5m/s",
+                            "--spot-diameter 60um"})
+    EXPECT_FALSE(scan_report(dir, extra).is_null()) << extra;
+}
+
+// A layer whose particles fill more than 0.95 of its declared volume (here overlapping 16 µm spheres on a 10 µm
+// lattice: 2.1) cannot be Gusarov's porous medium; the scan warns instead of clamping in silence.
+TEST(ScanTool, a_layer_denser_than_the_source_model_takes_is_warned_of) {
+  test::TempDir dir;
+  std::ofstream(dir / "track.gcode") << gcode;
+  write_bed(dir / "bed.vtkhdf");
+  auto j = scan_report(dir, "");
+  ASSERT_FALSE(j.is_null());
+  for (const auto& w : j["warnings"]) EXPECT_EQ(w.get<std::string>().find("fill"), std::string::npos) << w;
+  write_bed(dir / "bed.vtkhdf", "scrape", 8e-6);
+  j = scan_report(dir, "");
+  ASSERT_FALSE(j.is_null());
+  bool warned = false;
+  for (const auto& w : j["warnings"]) warned = warned || w.get<std::string>().find("fill 2.1") != std::string::npos;
+  EXPECT_TRUE(warned) << j["warnings"];
+}
+
+// G4 P counts milliseconds (Marlin, what lpbf-slice writes) unless --dwell-p s says seconds (RS274/NGC).
+TEST(ScanTool, dwell_p_reads_milliseconds_or_seconds) {
+  test::TempDir dir;
+  write_bed(dir / "bed.vtkhdf");
+  std::ofstream(dir / "track.gcode") << "G21 G90\n;LAYER:1 Z:0.03\nG0 X0.02 Y0.04\nM3 S5\nG1 X0.14 Y0.04 "
+                                        "F30000\nM5\nG4 P0.5\n";
+  const auto ms = scan_report(dir, "");
+  const auto s = scan_report(dir, "--dwell-p s");
+  ASSERT_FALSE(ms.is_null());
+  ASSERT_FALSE(s.is_null());
+  // The track takes 0.12 mm / 0.5 m/s = 240 µs; the dwell adds 0.5 ms or 0.5 s.
+  EXPECT_NEAR(ms["simulated_time_s"].get<double>(), 240e-6 + 0.5e-3, 1e-5);
+  EXPECT_NEAR(s["simulated_time_s"].get<double>(), 240e-6 + 0.5, 1e-3);
+  int code = 0;
+  EXPECT_TRUE(scan_report(dir, "--dwell-p minutes", &code).is_null());
+  EXPECT_EQ(code, 2);
 }
