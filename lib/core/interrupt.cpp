@@ -19,10 +19,10 @@ extern "C" void record_signal(int s) {
 }
 }  // namespace
 
-Interrupted::Interrupted(int signal_number)
+Interrupted::Interrupted(int signal_number, const std::string& note)
     : Error(std::string("interrupted by ") + (signal_number == SIGINT ? "SIGINT" : signal_number == SIGTERM ? "SIGTERM"
                                                                                                              : "a signal") +
-            ": stopped before writing any output"),
+            ": stopped before writing any output" + (note.empty() ? "" : "; " + note)),
       signal(signal_number) {}
 
 namespace interrupt {

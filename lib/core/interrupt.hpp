@@ -9,7 +9,8 @@
 namespace lpbf {
 
 struct Interrupted : Error {
-  explicit Interrupted(int signal_number);
+  // `note` (if any) follows the message, e.g. where a checkpoint went and how to resume from it.
+  explicit Interrupted(int signal_number, const std::string& note = "");
   int signal;
 };
 
