@@ -14,11 +14,11 @@
 #include <functional>
 #include <limits>
 #include <map>
-#include <numbers>
 #include <sstream>
 #include <vector>
 
 #include "io/stage_file.hpp"
+#include "support/scan_fixtures.hpp"
 #include "support/test_support.hpp"
 
 using namespace lpbf;
@@ -40,23 +40,10 @@ std::map<std::string, std::string> snapshot(const fs::path& dir) {
   return files;
 }
 
-// A scraped bed of 6 x 4 columns of 10 µm: 2 rows of substrate, 2 of powder, with bonds in the substrate.
+// A bed of 6 x 4 columns of 10 µm, 2 rows of substrate and 2 of powder (tests/support/scan_fixtures.hpp), of `stage`.
 io::StageFile small_bed(const std::string& stage) {
-  io::StageFile f;
+  io::StageFile f = test::lattice_bed(6, 4, 2, 2, 10e-6);
   f.stage = stage;
-  f.material = "316L";
-  const double d = 10e-6, r = 0.5 * d;
-  const int nx = 6, ny = 4, ns = 2, np = 2;
-  f.box.lo = Vec3(0, 0, -ns * d);
-  f.box.hi = Vec3(nx * d, ny * d, np * d);
-  f.layer = {1, np * d, np * d, 0.0};
-  std::int64_t id = 0;
-  for (int k = -ns; k < np; ++k)
-    for (int j = 0; j < ny; ++j)
-      for (int i = 0; i < nx; ++i)
-        f.particles.add(Vec3((i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d), r,
-                        7950 * 4.0 / 3.0 * std::numbers::pi * r * r * r, 303.0,
-                        k < 0 ? State::substrate : State::powder, id++, k < 0 ? 0 : 1);
   return f;
 }
 
@@ -189,7 +176,7 @@ void expect_refused(const test::TempDir& dir, const std::string& tool, const std
   EXPECT_EQ(snapshot(dir.path()), before) << label << ": an input changed or an output was written";
 }
 
-const char* track_gcode = "G21 G90\n;LAYER:1 Z:0.02\nG0 X0.01 Y0.02\nM3 S5\nG1 X0.05 Y0.02 F30000\nM5\n";
+const char* track_gcode = "G21 G90\n;LAYER:1 Z:0.02\nG0 X0.01 Y0\nM3 S5\nG1 X0.05 Y0 F30000\nM5\n";
 
 }  // namespace
 

@@ -12,12 +12,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <numbers>
 #include <set>
 #include <sstream>
 #include <thread>
 
 #include "io/stage_file.hpp"
+#include "support/scan_fixtures.hpp"
 #include "support/test_support.hpp"
 
 using namespace lpbf;
@@ -72,32 +72,14 @@ Finished interrupt_run(const test::TempDir& dir, const std::string& tool, const 
   return f;
 }
 
-// 16 x 8 columns of 10 µm: 4 rows of substrate, 3 of powder.
-void write_bed(const fs::path& path) {
-  io::StageFile f;
-  f.stage = "scrape";
-  f.material = "316L";
-  const double d = 10e-6, r = 0.5 * d;
-  f.box.lo = Vec3(0, 0, -4 * d);
-  f.box.hi = Vec3(16 * d, 8 * d, 3 * d);
-  f.layer = {1, 3 * d, 3 * d, 0.0};
-  std::int64_t id = 0;
-  for (int k = -4; k < 3; ++k)
-    for (int j = 0; j < 8; ++j)
-      for (int i = 0; i < 16; ++i)
-        f.particles.add(Vec3((i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d), r,
-                        7950 * 4.0 / 3.0 * std::numbers::pi * r * r * r, 303.0,
-                        k < 0 ? State::substrate : State::powder, id++, k < 0 ? 0 : 1);
-  io::write_stage_file(path, f);
-}
-
 }  // namespace
 
 TEST(Interrupt, a_scan_stopped_by_sigint_or_sigterm_exits_128_plus_signal_with_no_output_and_no_snapshots) {
   test::TempDir dir;
-  write_bed(dir / "bed.vtkhdf");
+  // 16 x 8 columns of 10 µm, 4 rows of substrate and 3 of powder (tests/support/scan_fixtures.hpp).
+  io::write_stage_file(dir / "bed.vtkhdf", test::lattice_bed(16, 8, 4, 3, 10e-6));
   // One short track, then a second of cooling at explicit steps: far longer than the test waits.
-  std::ofstream(dir / "track.gcode") << "G21 G90\n;LAYER:1 Z:0.03\nG0 X0.02 Y0.04\nM3 S10\nG1 X0.14 Y0.04 F30000\nM5\n";
+  std::ofstream(dir / "track.gcode") << "G21 G90\n;LAYER:1 Z:0.03\nG0 X0.02 Y0\nM3 S10\nG1 X0.14 Y0 F30000\nM5\n";
   const auto before = listing(dir.path());
   for (int signal : {SIGINT, SIGTERM}) {
     const auto f = interrupt_run(
