@@ -1,17 +1,21 @@
 // lpbf-deposit: one powder layer with the real size distribution, on a fresh substrate (no input: layer 1) or on
 // the previous bed, by the geometric drop-and-roll method (default) or by DEM sedimentation (lib/stages/deposit.hpp);
 // --powder none writes the fresh substrate alone. The density comes from --material unless --density is given.
+// Interrupted (SIGINT, SIGTERM), it saves the deposition loop's state in OUTPUT.checkpoint and exits 128 + signal;
+// --resume continues from there to the bed an uninterrupted run writes (docs/tools/lpbf-deposit.md).
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <sstream>
 
+#include "cli/checkpoint.hpp"
 #include "cli/fidelity.hpp"
 #include "cli/tool.hpp"
 #include "core/atomic_file.hpp"
 #include "core/data_dir.hpp"
 #include "core/error.hpp"
+#include "core/interrupt.hpp"
 #include "io/stage_file.hpp"
 #include "physics/material.hpp"
 #include "stages/deposit.hpp"
@@ -64,8 +68,13 @@ int main(int argc, char** argv) {
   std::vector<double> extent{1e-3, 1e-3}, bulk_band;
   stages::DepositOptions o;
   std::size_t count = 0;
+  bool resume = false;
   app.add_option("PREVIOUS", input, "Previous bed (.vtkhdf); none: a fresh substrate and layer 1");
   app.add_option("-o,--output", output, "Output bed (.vtkhdf)")->required();
+  app.add_flag("--resume", resume,
+               "Continue from OUTPUT.checkpoint, which an interrupted run of the same command left (none: start "
+               "from the beginning)")
+      ->configurable(false);  // not a setting of the bed: neither read from --config nor stored in the file
   app.add_option("--powder", powder,
                  "psd: a layer of the --psd powder; none: no powder, the fresh substrate alone (layer 1 of "
                  "thickness 0; no PREVIOUS)")
@@ -208,12 +217,40 @@ int main(int argc, char** argv) {
       }
       density_option->default_str(units::format_si(o.density, units::density));
     }
+    // Checkpoint and resume: the run's fingerprint (every option that shapes the bed, the inputs' sha256) goes
+    // with the state, so --resume takes only a checkpoint of the same command on the same inputs.
+    const fs::path checkpoint = cli::checkpoint_path(output);
+    auto fingerprint = [&] { return cli::checkpoint_fingerprint(t, inputs, {"output", "report", "quiet"}); };
+    std::error_code ec;
+    if (resume && fs::exists(checkpoint, ec)) {
+      o.checkpoint.resume = cli::read_checkpoint(checkpoint, fingerprint());
+      t.info("resuming from " + checkpoint.string());
+    } else if (resume) {
+      t.info("no checkpoint " + checkpoint.string() + ": starting from the beginning");
+    }
+    std::string saved;  // what became of the interrupted loop's state, for the message
+    o.checkpoint.save = [&](const std::string& state, const std::string& where) {
+      try {
+        cli::write_checkpoint(checkpoint, fingerprint(), state);
+        saved = "the deposition's state at " + where + " is in " + checkpoint.string() +
+                ": run the same command with --resume to continue";
+      } catch (const Error& e) {
+        saved = std::string("no checkpoint: ") + e.what();
+      }
+    };
+
     std::unique_ptr<cli::Progress> progress;
     if (o.method == stages::DepositMethod::dem) {
       progress = std::make_unique<cli::Progress>("sedimentation", 1.0, t.quiet());
       o.dem.progress = [&](double f) { progress->update(f); };
     }
-    auto res = stages::deposit(prev, o);
+    stages::DepositResult res;
+    try {
+      res = stages::deposit(prev, o);
+    } catch (const Interrupted& e) {
+      if (saved.empty()) throw;
+      throw Interrupted(e.signal, saved);
+    }
     if (progress) progress->finish();
 
     auto& bed = res.bed;
@@ -221,10 +258,13 @@ int main(int argc, char** argv) {
     bed.parameters = t.effective_config();
     bed.material = material;
     io::write_stage_file(output, bed);
+    // The bed is complete: its checkpoint (this run's, or a stale one of an earlier interrupted run) has done.
+    if (fs::remove(checkpoint, ec) && !resume) t.info("removed the stale checkpoint " + checkpoint.string());
 
     const auto& m = res.metrics;
     auto& r = t.report();
     r["method"] = method_name;
+    r["resumed"] = !o.checkpoint.resume.empty();
     r["fidelity"] = preset;
     r["layer"] = {{"index", bed.layer.index},
                   {"thickness_m", bed.layer.thickness},

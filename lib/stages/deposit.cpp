@@ -298,10 +298,10 @@ DepositResult deposit(const io::StageFile* previous, const DepositOptions& o) {
   std::vector<Vec3> pos, vel;
   if (o.method == DepositMethod::geometric) {
     GeometricStats stats;
-    pos = drop_and_roll(floor, bed.box, floor_z, res.diameters, o.seed + 1, &stats);
+    pos = drop_and_roll(floor, bed.box, floor_z, res.diameters, o.seed + 1, &stats, &o.checkpoint);
     res.stuck = stats.stuck;
   } else {
-    DemOutcome dem = sediment(floor, bed.box, floor_z, res.diameters, o.density, o.dem, o.seed + 1);
+    DemOutcome dem = sediment(floor, bed.box, floor_z, res.diameters, o.density, o.dem, o.seed + 1, &o.checkpoint);
     pos = std::move(dem.position);
     vel = std::move(dem.velocity);
     res.dt = dem.dt;

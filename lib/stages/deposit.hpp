@@ -28,6 +28,7 @@
 #include "io/stage_file.hpp"
 #include "physics/contact_hertz_mindlin.hpp"
 #include "physics/psd.hpp"
+#include "stages/checkpointing.hpp"
 
 namespace lpbf::stages {
 
@@ -72,6 +73,7 @@ struct DepositOptions {
   double contact_tolerance = 1e-3;  // gap / mean diameter below which two particles count as touching
   std::array<double, 2> bulk_band{0.0, 0.0};  // z range for the bulk packing fraction; {0,0}: automatic
   DemOptions dem;
+  Checkpointing checkpoint;  // an interrupted loop's state handed over / taken back (stages/checkpointing.hpp)
 };
 
 // Figures of a bed (reported by deposit and scrape).
@@ -146,7 +148,8 @@ struct GeometricStats {
   std::size_t stuck = 0;
 };
 std::vector<Vec3> drop_and_roll(const Particles& floor, const io::Box& box, double floor_z,
-                                const std::vector<double>& diameters, std::uint64_t seed, GeometricStats* stats);
+                                const std::vector<double>& diameters, std::uint64_t seed, GeometricStats* stats,
+                                const Checkpointing* checkpoint = nullptr);
 
 // The DEM method alone: sediments `diameters` onto `floor` (fixed) from a loose cloud; returns the new particles.
 struct DemOutcome {
@@ -158,6 +161,7 @@ struct DemOutcome {
   DemHistory history;
 };
 DemOutcome sediment(const Particles& floor, const io::Box& box, double floor_z, const std::vector<double>& diameters,
-                    double density, const DemOptions& options, std::uint64_t seed);
+                    double density, const DemOptions& options, std::uint64_t seed,
+                    const Checkpointing* checkpoint = nullptr);
 
 }  // namespace lpbf::stages

@@ -23,6 +23,7 @@
 #include <random>
 #include <sstream>
 
+#include "core/bytes.hpp"
 #include "core/error.hpp"
 #include "core/interrupt.hpp"
 #include "core/triple.hpp"
@@ -133,7 +134,14 @@ class Sediment {
  public:
   Sediment(const Particles& floor, const io::Box& box, double floor_z, const std::vector<double>& diameters,
            double density, const DemOptions& o, std::uint64_t seed)
-      : o_(o), law_(o.contact), box_(box), floor_z_(floor_z), n_(diameters.size()) {
+      : o_(o),
+        law_(o.contact),
+        box_(box),
+        floor_z_(floor_z),
+        n_(diameters.size()),
+        floor_count_(floor.size()),
+        every_(std::max<std::int64_t>(1, o.history_every)),
+        limit_(o.steps > 0 ? o.steps : o.max_steps) {
     len_[0] = box.hi.x() - box.lo.x();
     len_[1] = box.hi.y() - box.lo.y();
     for (int c = 0; c < 9; ++c) shift_[c][0] = (c % 3 - 1) * len_[0], shift_[c][1] = (c / 3 - 1) * len_[1];
@@ -211,81 +219,101 @@ class Sediment {
     for (const Pos& p : pos_) z_guard_[0] = std::min(z_guard_[0], p.z - 10.0 * cell_);
   }
 
-  DemOutcome run() {
+  // The run: from the start (or from a checkpoint's state), steps until settled (or `steps`), a sample every
+  // `history_every` steps. An interrupt stops it between two steps (every 64) and hands the state over.
+  DemOutcome run(const Checkpointing* checkpoint) {
     DemOutcome out;
     out.dt = dt_;
     out.rayleigh_time = rayleigh_;
+    Loop loop;
+    if (checkpoint && !checkpoint->resume.empty()) restore(checkpoint->resume, loop, out.history);
+    else start(loop, out.history);
+    bool settled = false;
+    while (loop.step < limit_ && !settled) {
+      if (loop.step % 64 == 0 && interrupt::received()) stop(checkpoint, loop, out.history);
+      advance(loop);
+      if (loop.step % every_ == 0 || loop.step == limit_) settled = sample(loop, out.history);
+    }
+    return finish(loop, settled, std::move(out));
+  }
+
+ private:
+  // The run's own variables between two steps; with the arrays and lists, what a checkpoint holds.
+  struct Loop {
+    std::int64_t step = 0;
+    bool synced = true;  // velocities at the full step (false: the second half-kick is deferred to the next kick)
+    double moved = 0.0, near_moved = 0.0;  // largest displacement since the last list / near-list build
+    double ke0 = 0.0;                      // kinetic energy at step 0 (the progress estimate)
+  };
+
+  void start(Loop& loop, DemHistory& history) {
     build();
     forces();
-    const double ke0 = kinetic_energy();
-    double moved = 0.0, near_moved = 0.0;  // largest displacement since the last list / near-list build
-    const std::int64_t every = std::max<std::int64_t>(1, o_.history_every);
-    const std::int64_t limit = o_.steps > 0 ? o_.steps : o_.max_steps;
-    record(out, 0, ke0);
-    std::int64_t step = 0;
-    bool settled = false;
-    bool synced = true;  // velocities at the full step (false: the second half-kick is deferred to the next kick)
-    while (step < limit) {
-      if (step % 64 == 0) interrupt::throw_if_interrupted();
-      // Velocity Verlet (kick, drift, forces, kick) as LIGGGHTS' nve/sphere; the closing half-kick of a step is
-      // fused with the opening one of the next unless the velocities are needed (samples, the end).
-      float vmax2 = 0.f;
-      const float kick = float(synced ? 0.5 * dt_ : dt_);
-      for (std::size_t i = 0; i < n_; ++i) {
-        Pos& p = pos_[i];
-        Vel& v = vel_[i];
-        const Frc& f = frc_[i];
-        const float im = kick * p.inv_m, ii = 2.5f * im / (p.r * p.r);
-        for (int k = 0; k < 3; ++k) {
-          v.v[k] += f.f[k] * im;
-          v.w[k] += f.t[k] * ii;
-        }
-        p.x += dt_ * v.v[0];
-        p.y += dt_ * v.v[1];
-        p.z += dt_ * v.v[2];
-        vmax2 = std::max(vmax2, v.v[0] * v.v[0] + v.v[1] * v.v[1] + v.v[2] * v.v[2]);
+    loop.ke0 = kinetic_energy();
+    record(history, 0, loop.ke0);
+  }
+
+  // One step of velocity Verlet (kick, drift, forces, kick) as LIGGGHTS' nve/sphere; the closing half-kick of a step
+  // is fused with the opening one of the next unless the velocities are needed (samples, the end).
+  void advance(Loop& loop) {
+    float vmax2 = 0.f;
+    const float kick = float(loop.synced ? 0.5 * dt_ : dt_);
+    for (std::size_t i = 0; i < n_; ++i) {
+      Pos& p = pos_[i];
+      Vel& v = vel_[i];
+      const Frc& f = frc_[i];
+      const float im = kick * p.inv_m, ii = 2.5f * im / (p.r * p.r);
+      for (int k = 0; k < 3; ++k) {
+        v.v[k] += f.f[k] * im;
+        v.w[k] += f.t[k] * ii;
       }
-      moved += std::sqrt(double(vmax2)) * dt_;
-      near_moved += std::sqrt(double(vmax2)) * dt_;
-      if (2.0 * moved > skin_) {
-        build();
-        moved = near_moved = 0.0;
-      } else if (2.0 * near_moved > near_skin_) {
-        build_near();
-        near_moved = 0.0;
-      }
-      forces();
-      synced = false;
-      if ((step + 1) % every == 0 || step + 1 == limit) {
-        half_kick();
-        synced = true;
-      }
-      ++step;
-      if (step % every == 0 || step == limit) {
-        const double ke = kinetic_energy();
-        record(out, step, ke);
-        check(step, ke);
-        if (o_.progress) {
-          double f = o_.steps > 0 ? double(step) / double(o_.steps)
-                                  : std::log(std::max(ke0, 1e-300) / std::max(ke, 1e-300)) /
-                                        std::log(std::max(ke0, 1e-300) / (o_.ke_threshold * double(n_)));
-          o_.progress(std::clamp(f, 0.0, 1.0));
-        }
-        if (o_.steps == 0 && ke < o_.ke_threshold * double(n_)) {
-          settled = true;
-          break;
-        }
-      }
+      p.x += dt_ * v.v[0];
+      p.y += dt_ * v.v[1];
+      p.z += dt_ * v.v[2];
+      vmax2 = std::max(vmax2, v.v[0] * v.v[0] + v.v[1] * v.v[1] + v.v[2] * v.v[2]);
     }
+    loop.moved += std::sqrt(double(vmax2)) * dt_;
+    loop.near_moved += std::sqrt(double(vmax2)) * dt_;
+    if (2.0 * loop.moved > skin_) {
+      build();
+      loop.moved = loop.near_moved = 0.0;
+    } else if (2.0 * loop.near_moved > near_skin_) {
+      build_near();
+      loop.near_moved = 0.0;
+    }
+    forces();
+    loop.synced = false;
+    if ((loop.step + 1) % every_ == 0 || loop.step + 1 == limit_) {
+      half_kick();
+      loop.synced = true;
+    }
+    ++loop.step;
+  }
+
+  // A sample (velocities synced): the kinetic energy recorded and checked, the progress; true when settled.
+  bool sample(const Loop& loop, DemHistory& history) {
+    const double ke = kinetic_energy();
+    record(history, loop.step, ke);
+    check(loop.step, ke);
+    if (o_.progress) {
+      const double f = o_.steps > 0 ? double(loop.step) / double(o_.steps)
+                                    : std::log(std::max(loop.ke0, 1e-300) / std::max(ke, 1e-300)) /
+                                          std::log(std::max(loop.ke0, 1e-300) / (o_.ke_threshold * double(n_)));
+      o_.progress(std::clamp(f, 0.0, 1.0));
+    }
+    return o_.steps == 0 && ke < o_.ke_threshold * double(n_);
+  }
+
+  DemOutcome finish(const Loop& loop, bool settled, DemOutcome out) const {
     if (o_.steps == 0 && !settled) {
       std::ostringstream s;
-      s << "dem: not settled after " << step << " steps (kinetic energy per particle "
+      s << "dem: not settled after " << loop.step << " steps (kinetic energy per particle "
         << out.history.kinetic_energy.back() / double(n_) << " J, threshold " << o_.ke_threshold
         << " J); raise --max-steps or --ke-threshold";
       throw Error(s.str());
     }
     if (o_.steps > 0) settled = out.history.kinetic_energy.back() < o_.ke_threshold * double(n_);
-    out.steps = step;
+    out.steps = loop.step;
     out.settled = settled;
     out.position.resize(n_);
     out.velocity.resize(n_);
@@ -304,7 +332,71 @@ class Sediment {
     return out;
   }
 
- private:
+  // An interrupt between two steps: the state handed over (when the caller keeps checkpoints), then the stop.
+  [[noreturn]] void stop(const Checkpointing* checkpoint, Loop& loop, DemHistory& history) {
+    if (checkpoint && checkpoint->save) {
+      bytes::Writer w;
+      transfer(w, loop, history);
+      checkpoint->save(w.take(), "DEM step " + std::to_string(loop.step) +
+                                     (o_.steps > 0 ? " of " + std::to_string(o_.steps) : std::string()));
+    }
+    throw Interrupted(interrupt::received());
+  }
+
+  void restore(const std::string& state, Loop& loop, DemHistory& history) {
+    bytes::Reader r(state, "DEM checkpoint");
+    transfer(r, loop, history);
+    r.expect_end();
+    if (const std::string why = misfit(loop, history); !why.empty())
+      r.fail("its state does not fit this run (" + why + ")");
+  }
+
+  // Everything the run carries from one step to the next, exactly as in memory, for a checkpoint (bytes::Writer) or
+  // from one (bytes::Reader): the particles' arrays in their current order with the permutation, the Verlet list
+  // with its springs, the near list with its touching flags, the plane's pairs with their springs, the loop's
+  // variables, the history, and the high-water marks of the state figures. (The batch is empty between steps; the
+  // constructor derives the rest again from the options, the sizes and the floor.)
+  template <class Archive>
+  void transfer(Archive& a, Loop& loop, DemHistory& history) {
+    a.label("lpbf-deposit dem");
+    a(loop.step), a(loop.synced), a(loop.moved), a(loop.near_moved), a(loop.ke0);
+    a.list(pos_, [&](Pos& p) { a(p.x), a(p.y), a(p.z), a(p.r), a(p.inv_m); });
+    a.list(vel_, [&](Vel& v) { a(v.v), a(v.w); });
+    a.list(frc_, [&](Frc& f) { a(f.f), a(f.t); });
+    a.list(perm_);
+    a.list(offset_);
+    a.list(entries_, [&](Entry& e) { a(e.j), a(e.s); });
+    a.list(near_offset_);
+    a.list(near_, [&](Near& m) { a(m.j), a(m.q); });
+    a.list(walls_, [&](WallPair& w) { a(w.i), a(w.s); });
+    a.list(history.step), a.list(history.time), a.list(history.kinetic_energy);
+    a(max_overlap_), a(last_overlap_), a(worst_);
+    std::uint64_t marks[3] = {max_walls_, max_entries_, max_near_};
+    a(marks);
+    max_walls_ = marks[0], max_entries_ = marks[1], max_near_ = marks[2];
+  }
+
+  // Why a restored state cannot be this run's (sizes, indices out of range); empty when it fits.
+  std::string misfit(const Loop& loop, const DemHistory& history) const {
+    const std::size_t total = n_ + floor_count_;
+    if (pos_.size() != total || vel_.size() != total || frc_.size() != total || perm_.size() != n_)
+      return "particle counts";
+    if (offset_.size() != n_ + 1 || near_offset_.size() != n_ + 1 || offset_.back() != entries_.size() ||
+        near_offset_.back() != near_.size())
+      return "list sizes";
+    for (std::size_t i = 0; i < n_; ++i)
+      if (offset_[i] > offset_[i + 1] || near_offset_[i] > near_offset_[i + 1] || perm_[i] >= n_) return "list offsets";
+    for (const Entry& e : entries_)
+      if ((e.j & index_mask) >= total || (e.j >> 28) > 8) return "a neighbour";
+    for (const Near& m : near_)
+      if ((m.j & index_mask) >= total || m.q >= entries_.size()) return "a near pair";
+    for (const WallPair& w : walls_)
+      if (w.i >= n_) return "a plane pair";
+    if (loop.step < 0 || loop.step > limit_ || history.step.empty() || history.time.size() != history.step.size() ||
+        history.kinetic_energy.size() != history.step.size())
+      return "the step or the history";
+    return "";
+  }
   void insert(const std::vector<double>& d, const std::vector<std::size_t>& order, double z_lo, double height,
               std::uint64_t seed, std::vector<Vec3>& at) {
     std::mt19937_64 rng(seed);
@@ -701,10 +793,10 @@ class Sediment {
     return ke;
   }
 
-  void record(DemOutcome& out, std::int64_t step, double ke) const {
-    out.history.step.push_back(step);
-    out.history.time.push_back(double(step) * dt_);
-    out.history.kinetic_energy.push_back(ke);
+  void record(DemHistory& history, std::int64_t step, double ke) const {
+    history.step.push_back(step);
+    history.time.push_back(double(step) * dt_);
+    history.kinetic_energy.push_back(ke);
   }
 
   // Blow-up detection: a NaN, kinetic energy above what gravity and the insertion can supply, or overlaps beyond
@@ -734,7 +826,8 @@ class Sediment {
   bool rolling_ = false;
   const io::Box& box_;
   double floor_z_, wall_z_ = 0.0;
-  std::size_t n_;
+  std::size_t n_, floor_count_;  // moving particles (first in the arrays), then the fixed floor's
+  std::int64_t every_, limit_;    // steps between samples; the last step
   double len_[2];
   bool periodic_ = true;
   double rayleigh_, dt_, skin_, cell_;
@@ -764,11 +857,12 @@ class Sediment {
 }  // namespace
 
 DemOutcome sediment(const Particles& floor, const io::Box& box, double floor_z, const std::vector<double>& diameters,
-                    double density, const DemOptions& options, std::uint64_t seed) {
+                    double density, const DemOptions& options, std::uint64_t seed,
+                    const Checkpointing* checkpoint) {
   if (diameters.empty()) return {};
   if (floor.size() + diameters.size() >= (1u << 27)) throw Error("dem: too many particles (2^27)");
   Sediment s(floor, box, floor_z, diameters, density, options, seed);
-  return s.run();
+  return s.run(checkpoint);
 }
 
 }  // namespace lpbf::stages

@@ -16,8 +16,10 @@
 #include <random>
 #include <cstdio>
 #include <cstdlib>
+#include <sstream>
 #include <string>
 
+#include "core/bytes.hpp"
 #include "core/error.hpp"
 #include "core/interrupt.hpp"
 #include "stages/deposit.hpp"
@@ -533,8 +535,42 @@ class Dropper {
 
 }  // namespace
 
+namespace {
+
+// The drop loop's state between two particles, for a checkpoint (bytes::Writer) or from one (bytes::Reader): the
+// particles placed so far (their sizes are the diameters' first ones), the generator, the counters. The grid and
+// the lists of floor and placed particles are made again from these, in the same order.
+struct DropState {
+  std::vector<Vec3> placed;
+  std::mt19937_64 rng;
+  std::size_t stuck = 0;
+  double top = 0.0;  // highest particle top so far: drops start above it
+
+  template <class Archive>
+  void transfer(Archive& a) {
+    a.label("lpbf-deposit geometric");
+    a.list(placed, [&](Vec3& x) { a(x.x()), a(x.y()), a(x.z()); });
+    std::string generator;  // the standard's text form of the engine (operator<< / >>)
+    if constexpr (!Archive::reading) {
+      std::ostringstream s;
+      s << rng;
+      generator = s.str();
+    }
+    a(generator);
+    if constexpr (Archive::reading) {
+      std::istringstream s(generator);
+      s >> rng;
+      if (!s) a.fail("the random generator's state does not read");
+    }
+    a(stuck), a(top);
+  }
+};
+
+}  // namespace
+
 std::vector<Vec3> drop_and_roll(const Particles& floor, const io::Box& box, double floor_z,
-                                const std::vector<double>& diameters, std::uint64_t seed, GeometricStats* stats) {
+                                const std::vector<double>& diameters, std::uint64_t seed, GeometricStats* stats,
+                                const Checkpointing* checkpoint) {
   const bool periodic = box.periodic[0] && box.periodic[1];
   if (box.periodic[0] != box.periodic[1])
     throw Error("geometric deposition: x and y must be both periodic or both walls");
@@ -549,32 +585,52 @@ std::vector<Vec3> drop_and_roll(const Particles& floor, const io::Box& box, doub
   std::vector<double> rad(floor.radius);
   pos.reserve(pos.size() + diameters.size());
   rad.reserve(rad.size() + diameters.size());
-  double z0 = floor_z, top = floor_z;
+  DropState state;
+  double z0 = floor_z;
+  state.top = floor_z;
   for (std::size_t i = 0; i < pos.size(); ++i) {
     z0 = std::min(z0, pos[i].z() - rad[i]);
-    top = std::max(top, pos[i].z() + rad[i]);
+    state.top = std::max(state.top, pos[i].z() + rad[i]);
+  }
+  state.rng.seed(seed ^ 0x9E3779B97F4A7C15ULL);
+  if (checkpoint && !checkpoint->resume.empty()) {
+    bytes::Reader r(checkpoint->resume, "geometric checkpoint");
+    state.transfer(r);
+    r.expect_end();
+    if (state.placed.size() > diameters.size()) r.fail("its state does not fit this run (more particles placed)");
   }
   Grid grid(box, 2.0 * r_max, z0, pos, rad);  // cell = largest diameter: fastest measured (1.4-2.6 r_max)
   for (std::uint32_t i = 0; i < pos.size(); ++i) grid.insert(i);
+  auto place = [&](const Vec3& c, double r) {
+    pos.push_back(c);
+    rad.push_back(r);
+    grid.insert(std::uint32_t(pos.size() - 1));
+  };
+  for (std::size_t k = 0; k < state.placed.size(); ++k) place(state.placed[k], 0.5 * diameters[k]);
   Dropper dropper(box, floor_z, pos, rad, grid, r_max);
 
-  std::mt19937_64 rng(seed ^ 0x9E3779B97F4A7C15ULL);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  std::vector<Vec3> out;
+  std::vector<Vec3>& out = state.placed;
   out.reserve(diameters.size());
-  std::size_t stuck = 0;
-  for (double d : diameters) {
-    interrupt::throw_if_interrupted();
-    const double r = 0.5 * d;
+  for (std::size_t k = out.size(); k < diameters.size(); ++k) {
+    if (interrupt::received()) {  // between two particles: hand the state over (when kept), then stop
+      if (checkpoint && checkpoint->save) {
+        bytes::Writer w;
+        state.transfer(w);
+        checkpoint->save(w.take(), "particle " + std::to_string(k) + " of " + std::to_string(diameters.size()));
+      }
+      throw Interrupted(interrupt::received());
+    }
+    const double r = 0.5 * diameters[k];
     double x, y;
     if (periodic) {
-      x = box.lo.x() + unit(rng) * len.x();
-      y = box.lo.y() + unit(rng) * len.y();
+      x = box.lo.x() + unit(state.rng) * len.x();
+      y = box.lo.y() + unit(state.rng) * len.y();
     } else {
-      x = box.lo.x() + r + unit(rng) * (len.x() - 2 * r);
-      y = box.lo.y() + r + unit(rng) * (len.y() - 2 * r);
+      x = box.lo.x() + r + unit(state.rng) * (len.x() - 2 * r);
+      y = box.lo.y() + r + unit(state.rng) * (len.y() - 2 * r);
     }
-    Vec3 c = dropper.drop(Vec3(x, y, top + r + 1e-9), r, rng, stuck);
+    Vec3 c = dropper.drop(Vec3(x, y, state.top + r + 1e-9), r, state.rng, state.stuck);
     if (periodic) {
       c.x() -= len.x() * std::floor((c.x() - box.lo.x()) / len.x());
       c.y() -= len.y() * std::floor((c.y() - box.lo.y()) / len.y());
@@ -591,14 +647,12 @@ std::vector<Vec3> drop_and_roll(const Particles& floor, const io::Box& box, doub
         }
       }
     }
-    pos.push_back(c);
-    rad.push_back(r);
-    grid.insert(std::uint32_t(pos.size() - 1));
-    top = std::max(top, c.z() + r);
+    place(c, r);
+    state.top = std::max(state.top, c.z() + r);
     out.push_back(c);
   }
-  if (stats) stats->stuck = stuck;
-  return out;
+  if (stats) stats->stuck = state.stuck;
+  return std::move(out);
 }
 
 }  // namespace lpbf::stages

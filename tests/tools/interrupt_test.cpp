@@ -1,7 +1,7 @@
 // Interruption (issue 14): SIGINT or SIGTERM during a long scan or deposit stops the tool at its next step with
 // exit 128 + signal (130, 143), one message, no output file, the snapshots it had written removed, and the
-// inputs unchanged. (Resuming from a checkpoint is not implemented; a print rerun with make continues from the
-// last complete stage file, since every output is written atomically.)
+// inputs unchanged; an interrupted deposit leaves only its checkpoint (resuming from it: resume_test.cpp). A print
+// rerun with make continues from the last complete stage file, since every output is written atomically.
 #include <gtest/gtest.h>
 #include <sys/types.h>
 #include <sys/wait.h>
@@ -94,9 +94,10 @@ TEST(Interrupt, a_scan_stopped_by_sigint_or_sigterm_exits_128_plus_signal_with_n
   }
 }
 
-TEST(Interrupt, a_dem_deposit_stopped_by_sigint_exits_130_with_no_output) {
+TEST(Interrupt, a_dem_deposit_stopped_by_sigint_exits_130_with_no_output_but_its_checkpoint) {
   test::TempDir dir;
-  const auto before = listing(dir.path());
+  auto before = listing(dir.path());
+  before.insert("bed.vtkhdf.checkpoint");
   const auto f = interrupt_run(dir, "lpbf-deposit",
                                "-o " + (dir / "bed.vtkhdf").string() + " --extent 1mm,1mm --method dem -q", SIGINT,
                                [] { return false; }, 2.0);

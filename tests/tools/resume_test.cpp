@@ -1,0 +1,250 @@
+// Checkpoint and resume (issue 14): a deposit interrupted by SIGINT saves its loop's state in OUT.checkpoint, exits
+// 130 and writes no OUT; the same command with --resume continues from the checkpoint, removes it, and writes the bed
+// an uninterrupted run writes, bit for bit (one thread; only the provenance differs). A checkpoint of another
+// command, a damaged one or another file is refused, naming the file, and kept; --resume without a checkpoint starts
+// from the beginning. The runs are a few seconds; the signal goes when the run is seen running (the DEM's progress
+// lines), and a run that ends before it (a fast, idle machine) is retried with the signal sooner.
+#include <gtest/gtest.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <csignal>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <regex>
+#include <sstream>
+#include <thread>
+
+#include "io/stage_file.hpp"
+#include "support/stage_differences.hpp"
+#include "support/test_support.hpp"
+
+using namespace lpbf;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+struct Stopped {
+  int exit_code = -1;  // -1: killed by a signal or did not end
+  std::string err;
+  long long reached = -1, of = -1;  // the point the checkpoint holds ("DEM step K of N", "particle K of N")
+};
+
+// Starts lpbf-deposit `arguments` (stderr to dir/err.txt); sends SIGINT once ready(stderr so far, seconds since the
+// start) holds, or after 60 s; waits up to 120 s more for the end.
+Stopped interrupt_deposit(const test::TempDir& dir, const std::string& arguments,
+                          const std::function<bool(const std::string&, double)>& ready) {
+  const fs::path err = dir / "err.txt";
+  const std::string command =
+      "exec " + std::string(LPBF_BIN_DIR) + "/lpbf-deposit " + arguments + " 2> " + err.string();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  const auto start = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  int status = 0;
+  bool ended = false;
+  while (!ready(slurp(err), elapsed()) && elapsed() < 60.0) {
+    if (waitpid(pid, &status, WNOHANG) == pid) {  // ended before it was seen running
+      ended = true;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  Stopped r;
+  if (!ended) {
+    kill(pid, SIGINT);
+    while (elapsed() < 180.0 && !ended) {
+      if (waitpid(pid, &status, WNOHANG) == pid) ended = true;
+      else std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    if (!ended) {
+      kill(pid, SIGKILL);
+      waitpid(pid, &status, 0);
+    }
+  }
+  if (ended && WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
+  r.err = slurp(err);
+  fs::remove(err);
+  std::smatch m;
+  if (std::regex_search(r.err, m, std::regex("(?:DEM step|particle) ([0-9]+) of ([0-9]+)"))) {
+    r.reached = std::stoll(m[1]);
+    r.of = std::stoll(m[2]);
+  }
+  return r;
+}
+
+// The DEM prints a progress line every 10 % of its steps (with --steps, exactly): ready once `percent` is printed.
+std::function<bool(const std::string&, double)> at_progress(int percent) {
+  const std::string line = "sedimentation: " + std::to_string(percent) + "%";
+  return [line](const std::string& err, double) { return err.find(line) != std::string::npos; };
+}
+
+// An interrupted run's expectations: exit 130, a message saying where the state went and how to resume, the
+// checkpoint, no output and no temporary file.
+void expect_checkpointed(const Stopped& r, const fs::path& out) {
+  const fs::path checkpoint = out.string() + ".checkpoint";
+  EXPECT_EQ(r.exit_code, 130) << r.err;
+  EXPECT_NE(r.err.find("interrupted by SIGINT: stopped before writing any output"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(checkpoint.string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--resume"), std::string::npos) << r.err;
+  EXPECT_TRUE(fs::exists(checkpoint));
+  EXPECT_FALSE(fs::exists(out));
+  for (const auto& e : fs::directory_iterator(out.parent_path()))
+    EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos) << e.path();
+}
+
+// The bed a resumed run wrote against the uninterrupted one's (run under the same file name, then moved, so the
+// stored parameters compare too).
+void expect_same_bed(const fs::path& reference, const fs::path& resumed) {
+  const auto a = io::read_stage_file(reference);
+  const auto b = io::read_stage_file(resumed);
+  EXPECT_GT(a.particles.size(), 1000u);
+  EXPECT_EQ(test::differences(a, b), "");
+  EXPECT_EQ(a.parameters.find("resume"), std::string::npos) << "--resume is not a setting of the bed";
+}
+
+}  // namespace
+
+TEST(Resume, a_dem_deposit_interrupted_twice_and_resumed_ends_bit_identical_to_an_uninterrupted_one) {
+  test::TempDir dir;
+  // 1,600 particles on the default substrate, 50,000 steps (~2 s): free fall for the first ~20,000, then contacts.
+  const std::string scene = " --extent 0.4mm,0.4mm --method dem --steps 50000";
+  const fs::path out = dir / "bed.vtkhdf", checkpoint = out.string() + ".checkpoint";
+  const fs::path reference = dir / "reference.vtkhdf";
+  const auto plain = test::run_tool("lpbf-deposit", "-o " + out.string() + scene + " -q --report -");
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  EXPECT_NE(plain.out.find("\"resumed\": false"), std::string::npos);
+  fs::rename(out, reference);
+
+  // Stopped at ~40 % (the cloud still falling), resumed and stopped again at ~80 % (settling: springs, touching
+  // flags and plane contacts in the state), resumed to the end.
+  const auto first = interrupt_deposit(dir, "-o " + out.string() + scene, at_progress(40));
+  if (first.exit_code == 0) GTEST_SKIP() << "the deposit ended before the signal: " << first.err;
+  expect_checkpointed(first, out);
+  EXPECT_GT(first.reached, 0);
+  EXPECT_LT(first.reached, 50000);
+  const auto second = interrupt_deposit(dir, "-o " + out.string() + scene + " --resume", at_progress(80));
+  if (second.exit_code == 0) GTEST_SKIP() << "the resumed deposit ended before the signal: " << second.err;
+  expect_checkpointed(second, out);
+  EXPECT_NE(second.err.find("resuming from " + checkpoint.string()), std::string::npos) << second.err;
+  EXPECT_GT(second.reached, first.reached);
+  EXPECT_LT(second.reached, 50000);
+  std::printf("interrupted at DEM steps %lld and %lld of 50000\n", first.reached, second.reached);
+
+  const auto last = test::run_tool("lpbf-deposit", "-o " + out.string() + scene + " --resume -q --report -");
+  ASSERT_EQ(last.exit_code, 0) << last.err;
+  EXPECT_NE(last.out.find("\"resumed\": true"), std::string::npos);
+  EXPECT_FALSE(fs::exists(checkpoint)) << "the checkpoint is removed once the bed is written";
+  expect_same_bed(reference, out);
+}
+
+TEST(Resume, a_geometric_deposit_interrupted_and_resumed_ends_bit_identical_to_an_uninterrupted_one) {
+  test::TempDir dir;
+  // 160,000 particles (~2 s of drops, after ~0.2 s of set-up).
+  const std::string scene = " --extent 4mm,4mm -q";
+  const fs::path out = dir / "bed.vtkhdf", checkpoint = out.string() + ".checkpoint";
+  const fs::path reference = dir / "reference.vtkhdf";
+  const auto plain = test::run_tool("lpbf-deposit", "-o " + out.string() + scene);
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  fs::rename(out, reference);
+
+  // No progress lines to watch: the signal after a delay, shortened when the run ended first and lengthened when
+  // it came before the first drop.
+  Stopped r;
+  double wait = 1.0;
+  for (int attempt = 0; attempt < 4; ++attempt) {
+    fs::remove(out), fs::remove(checkpoint);
+    r = interrupt_deposit(dir, "-o " + out.string() + scene, [&](const std::string&, double t) { return t >= wait; });
+    if (r.exit_code == 0) wait /= 3.0;
+    else if (r.reached == 0) wait *= 2.0;
+    else break;
+  }
+  if (r.exit_code == 0 || r.reached <= 0) GTEST_SKIP() << "could not interrupt the deposit mid-run: " << r.err;
+  expect_checkpointed(r, out);
+  EXPECT_LT(r.reached, r.of);
+  std::printf("interrupted at particle %lld of %lld\n", r.reached, r.of);
+
+  const auto resumed = test::run_tool("lpbf-deposit", "-o " + out.string() + scene + " --resume");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_FALSE(fs::exists(checkpoint));
+  expect_same_bed(reference, out);
+}
+
+TEST(Resume, a_checkpoint_of_another_command_a_damaged_one_or_another_file_is_refused_and_kept) {
+  test::TempDir dir;
+  const fs::path out = dir / "bed.vtkhdf", checkpoint = out.string() + ".checkpoint";
+  const std::string scene = " --extent 0.4mm,0.4mm --method dem --steps 50000";
+  const auto r = interrupt_deposit(dir, "-o " + out.string() + scene, at_progress(10));
+  if (r.exit_code == 0) GTEST_SKIP() << "the deposit ended before the signal: " << r.err;
+  expect_checkpointed(r, out);
+  const std::string saved = slurp(checkpoint);
+
+  auto expect_refused = [&](const std::string& arguments, const std::string& why) {
+    const auto run = test::run_tool("lpbf-deposit", "-o " + out.string() + arguments + " --resume -q");
+    EXPECT_EQ(run.exit_code, 1) << arguments << ": " << run.err;
+    EXPECT_NE(run.err.find(checkpoint.string() + ": "), std::string::npos) << run.err;
+    EXPECT_NE(run.err.find(why), std::string::npos) << run.err;
+    EXPECT_FALSE(fs::exists(out)) << arguments;
+    EXPECT_EQ(slurp(checkpoint), saved) << arguments << ": the checkpoint is kept";
+  };
+  // Another seed, another method, another input (a previous bed instead of a fresh substrate).
+  expect_refused(scene + " --seed 2", "is of another run (seed=1 there, seed=2 here)");
+  expect_refused(" --extent 0.4mm,0.4mm --method geometric --steps 50000", "method=\"dem\" there");
+  const fs::path previous = dir / "previous.vtkhdf";
+  ASSERT_EQ(test::run_tool("lpbf-deposit", "-o " + previous.string() + " --extent 0.4mm,0.4mm --powder none -q")
+                .exit_code,
+            0);
+  expect_refused(" " + previous.string() + scene, "PREVIOUS=");
+
+  // A damaged checkpoint (one byte flipped) and a file that is not a checkpoint.
+  std::string damaged = saved;
+  damaged[damaged.size() / 2] = char(damaged[damaged.size() / 2] ^ 0x20);
+  std::ofstream(checkpoint, std::ios::binary) << damaged;
+  {
+    const auto run = test::run_tool("lpbf-deposit", "-o " + out.string() + scene + " --resume -q");
+    EXPECT_EQ(run.exit_code, 1);
+    EXPECT_NE(run.err.find(checkpoint.string() + ": the checkpoint is damaged"), std::string::npos) << run.err;
+  }
+  std::ofstream(checkpoint, std::ios::binary) << "not a checkpoint\n";
+  {
+    const auto run = test::run_tool("lpbf-deposit", "-o " + out.string() + scene + " --resume -q");
+    EXPECT_EQ(run.exit_code, 1);
+    EXPECT_NE(run.err.find(checkpoint.string() + ": not an lpbf checkpoint file"), std::string::npos) << run.err;
+  }
+  EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(Resume, without_a_checkpoint_starts_from_the_beginning_and_a_completed_run_removes_a_stale_one) {
+  test::TempDir dir;
+  const fs::path out = dir / "bed.vtkhdf", checkpoint = out.string() + ".checkpoint";
+  const auto fresh = test::run_tool("lpbf-deposit", "-o " + out.string() + " --extent 0.3mm,0.3mm --resume");
+  EXPECT_EQ(fresh.exit_code, 0) << fresh.err;
+  EXPECT_NE(fresh.err.find("no checkpoint " + checkpoint.string() + ": starting from the beginning"),
+            std::string::npos)
+      << fresh.err;
+  EXPECT_TRUE(fs::exists(out));
+  // A run without --resume ignores a checkpoint and, once its bed is written, removes it (it is the output's).
+  std::ofstream(checkpoint) << "stale";
+  const auto again = test::run_tool("lpbf-deposit", "-o " + out.string() + " --extent 0.3mm,0.3mm");
+  EXPECT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_FALSE(fs::exists(checkpoint));
+  EXPECT_NE(again.err.find("removed the stale checkpoint"), std::string::npos) << again.err;
+  // --resume is a command-line flag only: not a setting a config file gives.
+  std::ofstream(dir / "print.toml") << "resume = true\n";
+  const auto config = test::run_tool("lpbf-deposit", "-o " + out.string() + " --extent 0.3mm,0.3mm --config " +
+                                                         (dir / "print.toml").string());
+  EXPECT_NE(config.exit_code, 0);
+}
