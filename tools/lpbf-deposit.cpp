@@ -219,38 +219,15 @@ int main(int argc, char** argv) {
     }
     // Checkpoint and resume: the run's fingerprint (every option that shapes the bed, the inputs' sha256) goes
     // with the state, so --resume takes only a checkpoint of the same command on the same inputs.
-    const fs::path checkpoint = cli::checkpoint_path(output);
-    auto fingerprint = [&] { return cli::checkpoint_fingerprint(t, inputs, {"output", "report", "quiet"}); };
-    std::error_code ec;
-    if (resume && fs::exists(checkpoint, ec)) {
-      o.checkpoint.resume = cli::read_checkpoint(checkpoint, fingerprint());
-      t.info("resuming from " + checkpoint.string());
-    } else if (resume) {
-      t.info("no checkpoint " + checkpoint.string() + ": starting from the beginning");
-    }
-    std::string saved;  // what became of the interrupted loop's state, for the message
-    o.checkpoint.save = [&](const std::string& state, const std::string& where) {
-      try {
-        cli::write_checkpoint(checkpoint, fingerprint(), state);
-        saved = "the deposition's state at " + where + " is in " + checkpoint.string() +
-                ": run the same command with --resume to continue";
-      } catch (const Error& e) {
-        saved = std::string("no checkpoint: ") + e.what();
-      }
-    };
+    cli::Resumable resumable(t, output, inputs, resume, "the deposition");
+    o.checkpoint = resumable.checkpointing();
 
     std::unique_ptr<cli::Progress> progress;
     if (o.method == stages::DepositMethod::dem) {
       progress = std::make_unique<cli::Progress>("sedimentation", 1.0, t.quiet());
       o.dem.progress = [&](double f) { progress->update(f); };
     }
-    stages::DepositResult res;
-    try {
-      res = stages::deposit(prev, o);
-    } catch (const Interrupted& e) {
-      if (saved.empty()) throw;
-      throw Interrupted(e.signal, saved);
-    }
+    stages::DepositResult res = resumable.run([&] { return stages::deposit(prev, o); });
     if (progress) progress->finish();
 
     auto& bed = res.bed;
@@ -258,13 +235,12 @@ int main(int argc, char** argv) {
     bed.parameters = t.effective_config();
     bed.material = material;
     io::write_stage_file(output, bed);
-    // The bed is complete: its checkpoint (this run's, or a stale one of an earlier interrupted run) has done.
-    if (fs::remove(checkpoint, ec) && !resume) t.info("removed the stale checkpoint " + checkpoint.string());
+    resumable.completed();
 
     const auto& m = res.metrics;
     auto& r = t.report();
     r["method"] = method_name;
-    r["resumed"] = !o.checkpoint.resume.empty();
+    r["resumed"] = resumable.resumed();
     r["fidelity"] = preset;
     r["layer"] = {{"index", bed.layer.index},
                   {"thickness_m", bed.layer.thickness},

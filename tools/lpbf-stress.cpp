@@ -7,6 +7,7 @@
 #include <fstream>
 #include <optional>
 
+#include "cli/checkpoint.hpp"
 #include "cli/tool.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
@@ -34,7 +35,7 @@ int main(int argc, char** argv) {
   std::string input, output, previous_path, material_name, clamp = "bottom", plasticity = "perfect", calibration_path,
                                                          profile_path, cache_dir = default_cache_dir();
   double temperature = 0.0, margin = 0.05e-3, substrate_T = 0.0, max_increment = 500.0, tolerance = 1e-5;
-  bool release = false, no_cache = false;
+  bool release = false, no_cache = false, resume = false;
   app.add_option("BED", input, "A stage file with bonds (in a print: the cooled bed of the layer)")->required();
   app.add_option("-o,--output", output, "The stress file (.vtkhdf, stage 'stress')")->required();
   app.add_option("--previous", previous_path,
@@ -62,6 +63,10 @@ int main(int argc, char** argv) {
   cli::add_quantity(app, "--max-increment", max_increment, units::temperature,
                     "Largest temperature change of one load increment (plasticity)");
   app.add_option("--tolerance", tolerance, "Equilibrium: residual force over internal force")->capture_default_str();
+  app.add_flag("--resume", resume,
+               "Continue from OUTPUT.checkpoint, which an interrupted run of the same command left between two load "
+               "increments (none: start from the beginning)")
+      ->configurable(false);  // not a setting of the result: neither read from --config nor stored in the file
 
   return tool.run(argc, argv, [&](cli::Tool& t) {
     std::vector<fs::path> inputs{input};
@@ -105,15 +110,19 @@ int main(int argc, char** argv) {
     }
     if (o.plasticity && o.material.yield_table.empty())
       t.warn("material " + o.material.name + " has no yield_stress table: the answer is elastic");
+    // Checkpoint and resume between load increments (docs/HARDENING.md): the same command on the same inputs only.
+    cli::Resumable resumable(t, output, inputs, resume, "the stress solve");
+    o.checkpoint = resumable.checkpointing();
     cli::Progress progress("stress", 1.0, t.quiet());
     o.progress = [&](double f) { progress.update(f); };
-    auto res = stages::stress(bed, previous ? &*previous : nullptr, o);
+    auto res = resumable.run([&] { return stages::stress(bed, previous ? &*previous : nullptr, o); });
     progress.finish();
     res.bed.provenance = t.provenance(inputs);
     res.bed.parameters = t.effective_config();
     res.bed.material = o.material.name;
 
     auto& r = t.report();
+    r["resumed"] = resumable.resumed();
     r["youngs_modulus_Pa"] = o.material.youngs_modulus;
     r["poisson_ratio"] = o.material.poisson_ratio;
     r["thermal_expansion_per_K"] = o.material.thermal_expansion;
@@ -176,6 +185,7 @@ int main(int argc, char** argv) {
     }
     io::write_stage_file(output, res.bed);
     if (csv) csv->commit();
+    resumable.completed();
     t.info("stress: " + std::to_string(res.part_particles) + " part particles, max von Mises " +
            std::to_string(res.max_von_mises / 1e6) + " MPa, mean " + std::to_string(res.mean_von_mises / 1e6) + " MPa" +
            (res.distortion_after_release

@@ -92,4 +92,40 @@ std::string read_checkpoint(const fs::path& path, const std::string& fingerprint
   return state;
 }
 
+Resumable::Resumable(const Tool& tool, const fs::path& output, std::vector<fs::path> inputs, bool resume,
+                     std::string loop)
+    : tool_(tool), checkpoint_(checkpoint_path(output)), inputs_(std::move(inputs)), resume_(resume),
+      loop_(std::move(loop)) {}
+
+std::string Resumable::fingerprint() const {
+  return checkpoint_fingerprint(tool_, inputs_, {"output", "report", "quiet"});
+}
+
+stages::Checkpointing Resumable::checkpointing() {
+  stages::Checkpointing c;
+  std::error_code ec;
+  if (resume_ && fs::exists(checkpoint_, ec)) {
+    c.resume = read_checkpoint(checkpoint_, fingerprint());
+    resumed_ = true;
+    tool_.info("resuming from " + checkpoint_.string());
+  } else if (resume_) {
+    tool_.info("no checkpoint " + checkpoint_.string() + ": starting from the beginning");
+  }
+  c.save = [this](const std::string& state, const std::string& where) {
+    try {
+      write_checkpoint(checkpoint_, fingerprint(), state);
+      saved_ = loop_ + "'s state at " + where + " is in " + checkpoint_.string() +
+               ": run the same command with --resume to continue";
+    } catch (const Error& e) {
+      saved_ = std::string("no checkpoint: ") + e.what();
+    }
+  };
+  return c;
+}
+
+void Resumable::completed() {
+  std::error_code ec;
+  if (fs::remove(checkpoint_, ec) && !resume_) tool_.info("removed the stale checkpoint " + checkpoint_.string());
+}
+
 }  // namespace lpbf::cli

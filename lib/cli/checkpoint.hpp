@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "cli/tool.hpp"
+#include "core/interrupt.hpp"
+#include "stages/checkpointing.hpp"
 
 namespace lpbf::cli {
 
@@ -29,5 +31,42 @@ void write_checkpoint(const std::filesystem::path& path, const std::string& fing
 // Throws lpbf::Error naming the file otherwise: not a checkpoint, corrupt (its checksum), another version, or the
 // checkpoint of another run (the first setting that differs, as "there" and "here").
 std::string read_checkpoint(const std::filesystem::path& path, const std::string& fingerprint);
+
+// A tool's side of checkpoint and resume, for lpbf-deposit and lpbf-stress: the checkpoint beside the output, this
+// run's fingerprint, the state a --resume run continues from, the message an interrupted run ends with, and the
+// checkpoint's removal once the output is complete. Make it once every option has its final value.
+class Resumable {
+ public:
+  // `loop` names the loop in messages ("the deposition"); `resume`: --resume was given.
+  Resumable(const Tool& tool, const std::filesystem::path& output, std::vector<std::filesystem::path> inputs,
+            bool resume, std::string loop);
+
+  // The stage's side (stages::Checkpointing): the state to continue from (read and checked now, when --resume
+  // finds a checkpoint; none: the run starts at the beginning) and where an interrupted loop's state goes.
+  stages::Checkpointing checkpointing();
+
+  // Runs the stage; an interrupt it ends with says where the state went and how to continue.
+  template <class Stage>
+  auto run(Stage&& stage) {
+    try {
+      return stage();
+    } catch (const Interrupted& e) {
+      if (saved_.empty()) throw;
+      throw Interrupted(e.signal, saved_);
+    }
+  }
+
+  // The output is written: the checkpoint (this run's, or a stale one of an earlier interrupted run) has done.
+  void completed();
+  bool resumed() const { return resumed_; }
+
+ private:
+  std::string fingerprint() const;
+  const Tool& tool_;
+  std::filesystem::path checkpoint_;
+  std::vector<std::filesystem::path> inputs_;
+  bool resume_, resumed_ = false;
+  std::string loop_, saved_;
+};
 
 }  // namespace lpbf::cli

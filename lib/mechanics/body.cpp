@@ -633,16 +633,24 @@ SolveReport Equilibrium::solve(State& st, const Load& load, const SolveOptions& 
 
 void solve_increments(const Equilibrium& eq, State& st, Load& load, const SolveOptions& o, int steps,
                       const std::function<void(int, Load&)>& set_load,
-                      const std::function<void(int, const SolveReport&)>& after) {
-  std::vector<Vec3> last_step;
-  for (int k = 1; k <= steps; ++k) {
-    interrupt::throw_if_interrupted();
+                      const std::function<void(int, const SolveReport&)>& after, IncrementsDone* at,
+                      const std::function<void(const IncrementsDone&)>& on_interrupt) {
+  IncrementsDone own;
+  IncrementsDone& done = at ? *at : own;
+  if (!done.last_step.empty() && done.last_step.size() != st.u.size())
+    throw Error("mechanics: the increments' last step does not belong to this body");
+  for (; done.next <= steps; ++done.next) {
+    if (const int signal = interrupt::received()) {
+      if (on_interrupt) on_interrupt(done);
+      throw Interrupted(signal);
+    }
+    const int k = done.next;
     const std::vector<Vec3> before = st.u;
-    for (std::size_t i = 0; i < last_step.size(); ++i) st.u[i] += last_step[i];  // prescribed ones are reset
+    for (std::size_t i = 0; i < done.last_step.size(); ++i) st.u[i] += done.last_step[i];  // prescribed ones reset
     set_load(k, load);
     after(k, eq.solve(st, load, o));
-    last_step.resize(st.u.size());
-    for (std::size_t i = 0; i < st.u.size(); ++i) last_step[i] = st.u[i] - before[i];
+    done.last_step.resize(st.u.size());
+    for (std::size_t i = 0; i < st.u.size(); ++i) done.last_step[i] = st.u[i] - before[i];
   }
 }
 

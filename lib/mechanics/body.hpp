@@ -151,12 +151,23 @@ class Equilibrium {
   std::unique_ptr<Factor> factor_;  // null when every degree of freedom is prescribed
 };
 
+// Where a sequence of load increments stands between two of them: the next increment, and the displacement change
+// of the last one (the predictor of the next). With the state of the body, all that continues the sequence.
+struct IncrementsDone {
+  int next = 1;
+  std::vector<Vec3> last_step;
+};
+
 // A load applied in increments k = 1..steps: set_load(k, load) sets increment k's thermal strain, temperatures
 // and prescribed values (not the supports); each is solved from the last converged state plus the previous
 // increment's displacement change (a linear predictor); after(k, report) runs after each.
+// With `at`, the increments start at at->next (a sequence resumed: `state` and `at` as an earlier call left them)
+// and *at follows them. An interrupt (core/interrupt.hpp) seen before an increment calls on_interrupt(*at) with
+// the body's state consistent (every earlier increment complete), then throws lpbf::Interrupted.
 void solve_increments(const Equilibrium& equilibrium, State& state, Load& load, const SolveOptions& options, int steps,
                       const std::function<void(int, Load&)>& set_load,
-                      const std::function<void(int, const SolveReport&)>& after);
+                      const std::function<void(int, const SolveReport&)>& after, IncrementsDone* at = nullptr,
+                      const std::function<void(const IncrementsDone&)>& on_interrupt = {});
 
 // One equilibrium on its own (Equilibrium(body, load.fixed).solve(state, load, options)).
 SolveReport solve(const Body& body, State& state, const Load& load, const SolveOptions& options);

@@ -15,6 +15,7 @@
 #include <unordered_set>
 
 #include "core/atomic_file.hpp"
+#include "core/bytes.hpp"
 #include "core/error.hpp"
 #include "particles/neighbours.hpp"
 #include "stages/deposit.hpp"
@@ -454,6 +455,32 @@ mechanics::Calibration calibrate_for_powder(const std::vector<double>& diameters
   return c;
 }
 
+// The load increments' state between two of them, for a checkpoint (bytes::Writer) or from one (bytes::Reader):
+// the body's state, where the increments stand, and the solve's figures so far. Everything else the stage
+// rebuilds from its inputs as the first run did.
+template <class Archive>
+void transfer_increments(Archive& a, mechanics::State& st, mechanics::IncrementsDone& done, StressResult& res) {
+  a.label("lpbf-stress increments 1");
+  auto vectors = [&](std::vector<Vec3>& v) { a.list(v, [&](Vec3& x) {
+      a(x.x());
+      a(x.y());
+      a(x.z());
+    }); };
+  vectors(st.u);
+  a.list(st.spring_offset);
+  a.list(st.spring_plastic);
+  a.list(st.volumetric_offset);
+  a(done.next);
+  vectors(done.last_step);
+  a(res.increments);
+  a(res.iterations);
+  a(res.residual_evaluations);
+  a(res.line_search_evaluations);
+  a(res.preconditioner);
+  a(res.residual);
+  a(res.yielding_springs);
+}
+
 StressResult stress(const io::StageFile& bed, const io::StageFile* previous, const StressOptions& o) {
   const auto t_start = std::chrono::steady_clock::now();
   const physics::Material& m = o.material;
@@ -620,6 +647,28 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
     if (!rep.converged)
       throw Error("the stress equilibrium did not converge (relative residual " + std::to_string(rep.residual) + ")");
   };
+  // Resumed: the state an interrupted run left between two increments (the same inputs rebuilt everything above).
+  mechanics::IncrementsDone done;
+  if (!o.checkpoint.resume.empty()) {
+    const int increments = res.increments;
+    const std::size_t springs = st.spring_offset.size();
+    bytes::Reader r(o.checkpoint.resume, "stress checkpoint");
+    transfer_increments(r, st, done, res);
+    r.expect_end();
+    if (res.increments != increments || st.u.size() != nb || st.spring_offset.size() != springs ||
+        st.spring_plastic.size() != springs || st.volumetric_offset.size() != nb || done.next < 1 ||
+        done.next > increments + 1)
+      throw Error("stress checkpoint: its state belongs to another body or load (" + std::to_string(st.u.size()) +
+                  " particles, " + std::to_string(res.increments) + " increments; this run: " + std::to_string(nb) +
+                  ", " + std::to_string(increments) + ")");
+  }
+  auto save = [&](const mechanics::IncrementsDone& at) {
+    if (!o.checkpoint.save) return;
+    mechanics::IncrementsDone copy = at;
+    bytes::Writer w;
+    transfer_increments(w, st, copy, res);
+    o.checkpoint.save(w.take(), "load increment " + std::to_string(at.next) + " of " + std::to_string(res.increments));
+  };
   mechanics::solve_increments(
       mechanics::Equilibrium(body, load.fixed), st, load, so, res.increments,
       [&](int k, mechanics::Load& l) {
@@ -632,7 +681,8 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
       [&](int k, const mechanics::SolveReport& rep) {
         record(rep);
         if (o.progress) o.progress(0.05 + 0.85 * k / res.increments);
-      });
+      },
+      &done, save);
 
   // Release: the part without the substrate, free, from the clamped state.
   std::vector<std::uint32_t> out_body(nb);  // body index of each output body particle

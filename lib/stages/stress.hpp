@@ -25,6 +25,7 @@
 #include "mechanics/calibration.hpp"
 #include "physics/material.hpp"
 #include "physics/psd.hpp"
+#include "stages/checkpointing.hpp"
 
 namespace lpbf::stages {
 
@@ -44,6 +45,7 @@ struct StressOptions {
   std::uint64_t calibration_seed = 1;
   std::string cache_dir;                 // calibrations cached here (empty: none)
   std::function<void(double)> progress;  // fraction done
+  Checkpointing checkpoint;  // interrupted between two load increments: the state handed over / taken back
 };
 
 struct StressProfileRow {

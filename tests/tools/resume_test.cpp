@@ -5,21 +5,17 @@
 // from the beginning. The runs are a few seconds; the signal goes when the run is seen running (the DEM's progress
 // lines), and a run that ends before it (a fast, idle machine) is retried with the signal sooner.
 #include <gtest/gtest.h>
-#include <sys/types.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
-#include <chrono>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <regex>
 #include <sstream>
-#include <thread>
 
 #include "io/stage_file.hpp"
 #include "support/stage_differences.hpp"
+#include "support/stress_fixtures.hpp"
 #include "support/test_support.hpp"
 
 using namespace lpbf;
@@ -37,49 +33,19 @@ std::string slurp(const fs::path& p) {
 struct Stopped {
   int exit_code = -1;  // -1: killed by a signal or did not end
   std::string err;
-  long long reached = -1, of = -1;  // the point the checkpoint holds ("DEM step K of N", "particle K of N")
+  long long reached = -1, of = -1;  // the point the checkpoint holds ("DEM step K of N", "load increment K of N")
 };
 
-// Starts lpbf-deposit `arguments` (stderr to dir/err.txt); sends SIGINT once ready(stderr so far, seconds since the
-// start) holds, or after 60 s; waits up to 120 s more for the end.
-Stopped interrupt_deposit(const test::TempDir& dir, const std::string& arguments,
-                          const std::function<bool(const std::string&, double)>& ready) {
-  const fs::path err = dir / "err.txt";
-  const std::string command =
-      "exec " + std::string(LPBF_BIN_DIR) + "/lpbf-deposit " + arguments + " 2> " + err.string();
-  const pid_t pid = fork();
-  if (pid == 0) {
-    execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
-    _exit(127);
-  }
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
-  int status = 0;
-  bool ended = false;
-  while (!ready(slurp(err), elapsed()) && elapsed() < 60.0) {
-    if (waitpid(pid, &status, WNOHANG) == pid) {  // ended before it was seen running
-      ended = true;
-      break;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
+// `tool arguments`, sent SIGINT once ready(stderr so far, seconds) holds (test::interrupt_tool), with the point its
+// checkpoint holds read from the message.
+Stopped interrupt_run(const std::string& tool, const std::string& arguments,
+                      const std::function<bool(const std::string&, double)>& ready) {
+  const auto run = test::interrupt_tool(tool, arguments, SIGINT, ready);
   Stopped r;
-  if (!ended) {
-    kill(pid, SIGINT);
-    while (elapsed() < 180.0 && !ended) {
-      if (waitpid(pid, &status, WNOHANG) == pid) ended = true;
-      else std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    if (!ended) {
-      kill(pid, SIGKILL);
-      waitpid(pid, &status, 0);
-    }
-  }
-  if (ended && WIFEXITED(status)) r.exit_code = WEXITSTATUS(status);
-  r.err = slurp(err);
-  fs::remove(err);
+  r.exit_code = run.exit_code;
+  r.err = run.err;
   std::smatch m;
-  if (std::regex_search(r.err, m, std::regex("(?:DEM step|particle) ([0-9]+) of ([0-9]+)"))) {
+  if (std::regex_search(r.err, m, std::regex("(?:DEM step|particle|load increment) ([0-9]+) of ([0-9]+)"))) {
     r.reached = std::stoll(m[1]);
     r.of = std::stoll(m[2]);
   }
@@ -131,12 +97,12 @@ TEST(Resume, a_dem_deposit_interrupted_twice_and_resumed_ends_bit_identical_to_a
 
   // Stopped at ~40 % (the cloud still falling), resumed and stopped again at ~80 % (settling: springs, touching
   // flags and plane contacts in the state), resumed to the end.
-  const auto first = interrupt_deposit(dir, "-o " + out.string() + scene, at_progress(40));
+  const auto first = interrupt_run("lpbf-deposit", "-o " + out.string() + scene, at_progress(40));
   if (first.exit_code == 0) GTEST_SKIP() << "the deposit ended before the signal: " << first.err;
   expect_checkpointed(first, out);
   EXPECT_GT(first.reached, 0);
   EXPECT_LT(first.reached, 50000);
-  const auto second = interrupt_deposit(dir, "-o " + out.string() + scene + " --resume", at_progress(80));
+  const auto second = interrupt_run("lpbf-deposit", "-o " + out.string() + scene + " --resume", at_progress(80));
   if (second.exit_code == 0) GTEST_SKIP() << "the resumed deposit ended before the signal: " << second.err;
   expect_checkpointed(second, out);
   EXPECT_NE(second.err.find("resuming from " + checkpoint.string()), std::string::npos) << second.err;
@@ -167,7 +133,7 @@ TEST(Resume, a_geometric_deposit_interrupted_and_resumed_ends_bit_identical_to_a
   double wait = 1.0;
   for (int attempt = 0; attempt < 4; ++attempt) {
     fs::remove(out), fs::remove(checkpoint);
-    r = interrupt_deposit(dir, "-o " + out.string() + scene, [&](const std::string&, double t) { return t >= wait; });
+    r = interrupt_run("lpbf-deposit", "-o " + out.string() + scene, [&](const std::string&, double t) { return t >= wait; });
     if (r.exit_code == 0) wait /= 3.0;
     else if (r.reached == 0) wait *= 2.0;
     else break;
@@ -187,7 +153,7 @@ TEST(Resume, a_checkpoint_of_another_command_a_damaged_one_or_another_file_is_re
   test::TempDir dir;
   const fs::path out = dir / "bed.vtkhdf", checkpoint = out.string() + ".checkpoint";
   const std::string scene = " --extent 0.4mm,0.4mm --method dem --steps 50000";
-  const auto r = interrupt_deposit(dir, "-o " + out.string() + scene, at_progress(10));
+  const auto r = interrupt_run("lpbf-deposit", "-o " + out.string() + scene, at_progress(10));
   if (r.exit_code == 0) GTEST_SKIP() << "the deposit ended before the signal: " << r.err;
   expect_checkpointed(r, out);
   const std::string saved = slurp(checkpoint);
@@ -247,4 +213,49 @@ TEST(Resume, without_a_checkpoint_starts_from_the_beginning_and_a_completed_run_
   const auto config = test::run_tool("lpbf-deposit", "-o " + out.string() + " --extent 0.3mm,0.3mm --config " +
                                                          (dir / "print.toml").string());
   EXPECT_NE(config.exit_code, 0);
+}
+
+// The stress solve, interrupted between two load increments and resumed, ends where an uninterrupted one ends: the
+// stress, displacement and plastic fields and the springs' state bit for bit. A bonded block cooled by 100 K in
+// 0.25 K increments (400 equilibria, plastic), stopped once the progress passes 40 %.
+TEST(Resume, a_stress_solve_interrupted_between_increments_and_resumed_ends_bit_identical) {
+  test::TempDir dir;
+  test::write_bonded_bed(dir / "bed.vtkhdf", true);
+  test::write_stress_calibration(dir / "cal.json");
+  const fs::path out = dir / "stress.vtkhdf", checkpoint = out.string() + ".checkpoint";
+  const fs::path reference = dir / "reference.vtkhdf";
+  const std::string args = (dir / "bed.vtkhdf").string() + " -o " + out.string() + " --calibration " +
+                           (dir / "cal.json").string() + " --no-cache --max-increment 0.25K";
+  const auto plain = test::run_tool("lpbf-stress", args + " -q --report -");
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  EXPECT_NE(plain.out.find("\"resumed\": false"), std::string::npos);
+  fs::rename(out, reference);
+
+  const auto first = interrupt_run("lpbf-stress", args, [](const std::string& err, double) {
+    return err.find("stress: 40%") != std::string::npos;
+  });
+  if (first.exit_code == 0) GTEST_SKIP() << "the stress solve ended before the signal: " << first.err;
+  expect_checkpointed(first, out);
+  EXPECT_GT(first.reached, 1);
+  EXPECT_LT(first.reached, first.of);
+  std::printf("interrupted before load increment %lld of %lld\n", first.reached, first.of);
+  const auto last = test::run_tool("lpbf-stress", args + " --resume -q --report -");
+  ASSERT_EQ(last.exit_code, 0) << last.err;
+  EXPECT_NE(last.out.find("\"resumed\": true"), std::string::npos);
+  EXPECT_FALSE(fs::exists(checkpoint));
+  const auto a = io::read_stage_file(reference), b = io::read_stage_file(out);
+  EXPECT_GT(a.point_data.count("von_mises"), 0u);
+  EXPECT_EQ(test::differences(a, b), "");
+  // Another increment size is another load: its checkpoint is refused.
+  const auto again = interrupt_run("lpbf-stress", args, [](const std::string& err, double) {
+    return err.find("stress: 40%") != std::string::npos;
+  });
+  if (again.exit_code == 130) {
+    const auto other = test::run_tool("lpbf-stress", (dir / "bed.vtkhdf").string() + " -o " + out.string() +
+                                                         " --calibration " + (dir / "cal.json").string() +
+                                                         " --no-cache --max-increment 0.5K --resume -q");
+    EXPECT_EQ(other.exit_code, 1) << other.err;
+    EXPECT_NE(other.err.find("max-increment"), std::string::npos) << other.err;
+    EXPECT_TRUE(fs::exists(checkpoint));
+  }
 }
