@@ -5,7 +5,8 @@
 # (tests/fuzz/corpus/<target>/, never written to) and reports executions, coverage and crash files.
 # Usage, from the checkout: bench/fuzz.sh [SECONDS per target, default 600] [target ...]
 #   targets: stl gcode cli units stage_file (default: all). Needs clang (scripts/install-deps.sh --fuzz).
-#   BUILD=dir overrides build-fuzz. Exit status 1 when any target crashed (or a regression fails again).
+#   BUILD=dir overrides build-fuzz; FUZZ_ARGS adds libFuzzer options (e.g. "-max_len=256 -jobs=2").
+#   Exit status 1 when any target crashed (or a seed or regression fails again).
 set -euo pipefail
 
 seconds=${1:-600}
@@ -25,7 +26,7 @@ runs="$build/runs"
 mkdir -p "$runs"
 summary="$runs/summary.txt"
 {
-  echo "# bench/fuzz.sh $seconds ${targets[*]}"
+  echo "# bench/fuzz.sh $seconds ${targets[*]}${FUZZ_ARGS:+ (FUZZ_ARGS=$FUZZ_ARGS)}"
   echo "# $(date -u '+%Y-%m-%d %H:%M UTC') $(uname -srm), $(nproc) cores, $(clang++ --version | head -1)"
   printf '%-11s %8s %12s %8s %8s %8s  %s\n' target seconds executions exec/s cov ft result
 } >"$summary"
@@ -46,8 +47,9 @@ for t in "${targets[@]}"; do
 
   echo "fuzz.sh: $t for $seconds s ..." >&2
   status=0
+  # shellcheck disable=SC2086 # FUZZ_ARGS is a list of options
   nice -n 10 "$bin" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
-    -artifact_prefix="$dir/artifacts/" "$dir/corpus" >"$dir/fuzz.log" 2>&1 || status=$?
+    -artifact_prefix="$dir/artifacts/" ${FUZZ_ARGS:-} "$dir/corpus" >"$dir/fuzz.log" 2>&1 || status=$?
 
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$dir/fuzz.log" | grep -o '[0-9]*$' || true)
   rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$dir/fuzz.log" | grep -o '[0-9]*$' || true)
