@@ -5,7 +5,7 @@
 #   beds:   fresh beds of ~10k, ~100k and ~1M particles (1.0, 3.3 and 10.3 mm square: 100 µm of substrate
 #           lattice + one 50 µm layer of the 15-45 µm 316L powder) through lpbf-deposit, lpbf-scrape,
 #           lpbf-scan (one 1 mm track, 200 W, 1 m/s, --fidelity fast: the active region), lpbf-cool (to 473 K)
-#           and lpbf-info
+#           lpbf-extract, lpbf-stress (the track's bonded particles and the plate under them) and lpbf-info
 # Writes build/bench/scale/scale.csv (series, size, stage, wall_s, max_rss_kB) and prints it with the log-log
 # slope of each stage's time and memory against size. Usage, from the checkout:
 #   bench/scale.sh [build-dir] [largest: 1 = up to 1M (default), 0 = up to 100k]
@@ -28,7 +28,7 @@ measure() {  # series size stage command...
 }
 
 # --- meshes: the slice benchmark's sphere generator (bench/slice_bench.cpp)
-nice cmake --build "$build" -j1 --target lpbf lpbf-slice lpbf-deposit lpbf-scrape lpbf-scan lpbf-cool lpbf-info >/dev/null
+nice cmake --build "$build" -j1 --target lpbf lpbf-slice lpbf-deposit lpbf-scrape lpbf-scan lpbf-cool lpbf-extract lpbf-stress lpbf-info >/dev/null
 c++ -std=c++20 -O2 -DNDEBUG -Ilib -I"$build/generated" -isystem /usr/include/eigen3 bench/slice_bench.cpp \
   "$build/lib/liblpbf.a" -lpolyclipping -lgmp -lmpfr -lpthread -o "$out/slice_bench"
 sizes="10000 100000"
@@ -57,6 +57,10 @@ for e in $extents; do
   measure bed "$n" scan "$bin/lpbf-scan" "$d/scr.vtkhdf" --gcode "$d/track.gcode" --layer 1 --spot-diameter 80um \
     --fidelity fast --bc=-z=fixed:303K -o "$d/scan.vtkhdf"
   measure bed "$n" cool "$bin/lpbf-cool" "$d/scan.vtkhdf" --target 473K --bc=-z=fixed:303K -o "$d/cool.vtkhdf"
+  measure bed "$n" extract "$bin/lpbf-extract" "$d/cool.vtkhdf" -o "$d/part.vtkhdf"
+  # the first run calibrates the spring model (cached in ~/.cache/lpbf): measured from the second run on
+  [ -f "$out/calibrated" ] || { "$bin/lpbf-stress" "$d/cool.vtkhdf" -o "$d/stress.vtkhdf" -q && touch "$out/calibrated"; }
+  measure bed "$n" stress "$bin/lpbf-stress" "$d/cool.vtkhdf" -o "$d/stress.vtkhdf"
   measure bed "$n" info "$bin/lpbf-info" "$d/cool.vtkhdf"
   # the deposit row carries the extent as its size: relabel it with the particle count
   sed -i "s/^bed,$e,deposit,/bed,$n,deposit,/" "$csv"
