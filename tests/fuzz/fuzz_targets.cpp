@@ -668,6 +668,10 @@ int fuzz_units(const std::uint8_t* data, std::size_t size) {
 int fuzz_stage_file(const std::uint8_t* data, std::size_t size) {
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
   const std::string path = stage_temp_path();
+  struct Remove {  // also when a check below throws
+    const std::string& path;
+    ~Remove() { std::remove(path.c_str()); }
+  } remove_at_end{path};
   {
     Bytes in(data, size);
     write_fuzzed_stage_file(path, in);
@@ -699,7 +703,6 @@ int fuzz_stage_file(const std::uint8_t* data, std::size_t size) {
     refused(e);
   }
   require(H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL) == 0, "stage file: read_stage_name left HDF5 objects open");
-  std::remove(path.c_str());
   return 0;
 }
 
