@@ -28,12 +28,10 @@ TempDir::~TempDir() {
   fs::remove_all(path_, ec);
 }
 
-namespace {
 std::string slurp(const fs::path& p) {
   std::ifstream f(p, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
 }
-}  // namespace
 
 RunResult run_tool(const std::string& tool, const std::string& arguments, const std::string& stdin_text) {
   TempDir io;

@@ -24,6 +24,9 @@ struct RunResult {
   std::string err;  // stderr
 };
 
+// The bytes of a file ("" when it cannot be read).
+std::string slurp(const std::filesystem::path& path);
+
 // Runs build/bin/<tool> with the shell-quoted argument string; stdin from `input` if not empty.
 RunResult run_tool(const std::string& tool, const std::string& arguments, const std::string& stdin_text = "");
 

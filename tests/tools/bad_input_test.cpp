@@ -26,17 +26,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string slurp(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 // Every file in the directory with its bytes: compared before and after a run (inputs unchanged, nothing added).
 std::map<std::string, std::string> snapshot(const fs::path& dir) {
   std::map<std::string, std::string> files;
-  for (const auto& e : fs::directory_iterator(dir)) files[e.path().filename().string()] = slurp(e.path());
+  for (const auto& e : fs::directory_iterator(dir)) files[e.path().filename().string()] = test::slurp(e.path());
   return files;
 }
 
@@ -88,7 +81,7 @@ const std::vector<BrokenFile>& broken_stage_files() {
       {"missing", "no such file", [](const fs::path&, const fs::path&) {}},
       {"empty", "file is empty", [](const fs::path&, const fs::path& out) { std::ofstream(out, std::ios::binary); }},
       {"truncated", "", [](const fs::path& good, const fs::path& out) {
-         const std::string bytes = slurp(good);
+         const std::string bytes = test::slurp(good);
          std::ofstream(out, std::ios::binary) << bytes.substr(0, bytes.size() * 3 / 5);
        }},
       {"text", "not an HDF5 file",

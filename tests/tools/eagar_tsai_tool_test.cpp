@@ -18,6 +18,7 @@
 #include "support/test_support.hpp"
 
 using lpbf::test::run_tool;
+using lpbf::test::slurp;
 using namespace lpbf::physics;
 namespace fs = std::filesystem;
 
@@ -29,13 +30,6 @@ std::string q(const fs::path& p) {
 
 void write(const fs::path& p, const std::string& text) {
   std::ofstream(p, std::ios::binary) << text;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
 }
 
 nlohmann::json read_json(const fs::path& p) {

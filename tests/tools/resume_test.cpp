@@ -23,13 +23,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
 struct Stopped {
   int exit_code = -1;  // -1: killed by a signal or did not end
   std::string err;
@@ -156,7 +149,7 @@ TEST(Resume, a_checkpoint_of_another_command_a_damaged_one_or_another_file_is_re
   const auto r = interrupt_run("lpbf-deposit", "-o " + out.string() + scene, at_progress(10));
   if (r.exit_code == 0) GTEST_SKIP() << "the deposit ended before the signal: " << r.err;
   expect_checkpointed(r, out);
-  const std::string saved = slurp(checkpoint);
+  const std::string saved = test::slurp(checkpoint);
 
   auto expect_refused = [&](const std::string& arguments, const std::string& why) {
     const auto run = test::run_tool("lpbf-deposit", "-o " + out.string() + arguments + " --resume -q");
@@ -164,7 +157,7 @@ TEST(Resume, a_checkpoint_of_another_command_a_damaged_one_or_another_file_is_re
     EXPECT_NE(run.err.find(checkpoint.string() + ": "), std::string::npos) << run.err;
     EXPECT_NE(run.err.find(why), std::string::npos) << run.err;
     EXPECT_FALSE(fs::exists(out)) << arguments;
-    EXPECT_EQ(slurp(checkpoint), saved) << arguments << ": the checkpoint is kept";
+    EXPECT_EQ(test::slurp(checkpoint), saved) << arguments << ": the checkpoint is kept";
   };
   // Another seed, another method, another input (a previous bed instead of a fresh substrate).
   expect_refused(scene + " --seed 2", "is of another run (seed=1 there, seed=2 here)");
