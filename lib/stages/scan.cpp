@@ -581,6 +581,44 @@ io::StageFile bricked(const io::StageFile& in) {
   return out;
 }
 
+// What bounds a step's length besides the options and the beam (step_length).
+struct StepBounds {
+  double explicit_bound = 0.0;       // s, the solver's stability bound now
+  double table_bound = 0.0;          // s, the table bound (the local bound's steps are at least this)
+  double source_heating_rate = 0.0;  // K/s, the fastest source heating of the last step (the local bound's cap)
+  double cooling_step = 0.0;         // s, the implicit cooling's next step (laser off)
+};
+
+// The step's length at time t: the explicit scheme's bound, or the implicit scheme's multiples of it (with the laser
+// off, the cooling's own steps, CoolingSteps); while exposing, short enough to resolve the beam's passage
+// (source_resolution R/v) and the heating under it (0.3 source_resolution R²/α, which also bounds a dwell's implicit
+// steps). The local bound's steps are long where the bed is cold: beyond the table bound's (the validated steps) a
+// step also heats no particle by more than source_heating_per_step from its source (the last step's rates; the beam
+// moves little in a step). Never past the segment's end (a sliver left is split over two steps) or the run's.
+double step_length(const ScanOptions& o, const Segment* s, double t, double seg_end, double t_end, double R,
+                   double spot_diffusion_time, const StepBounds& b) {
+  const bool exposing = s && s->power > 0.0;
+  const double resolve =
+      exposing ? o.source_resolution * std::min(s->speed > 0.0 ? R / s->speed : 1e300, 0.3 * spot_diffusion_time)
+               : 1e300;
+  double dt_max;
+  if (o.scheme == thermal::Scheme::explicit_euler) {
+    dt_max = o.time_step > 0.0 ? o.time_step : std::min(b.explicit_bound, resolve);
+    if (o.local_bound && o.time_step <= 0.0 && b.source_heating_rate > 0.0)
+      dt_max = std::min(dt_max, std::max(b.table_bound, o.source_heating_per_step / b.source_heating_rate));
+  } else if (o.time_step > 0.0) {
+    dt_max = o.time_step;
+  } else {
+    dt_max = o.laser_off ? b.cooling_step
+             : exposing  ? std::min(resolve, 50.0 * b.explicit_bound)
+                         : 200.0 * b.explicit_bound;
+  }
+  double dt = std::min(dt_max, seg_end - t);
+  if (const double rest = seg_end - t - dt; rest > 0.0 && rest < 1e-3 * dt) dt = 0.5 * (seg_end - t);
+  if (t + dt > t_end) dt = t_end - t;
+  return dt;
+}
+
 // The run's limits the report warns of: the property fits exceeded, the pool at the bed's bottom, implicit steps
 // unconverged, a layer packed denser than the source model takes, an energy ledger that does not close.
 void warn_of_limits(ScanResult& res, const thermal::BedNetwork& bn, const ScanMaterial& material) {
@@ -764,30 +802,10 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     const Segment* s = seg < segs.size() ? &segs[seg] : nullptr;
     if (s) tracks.at_segment(seg, res.tracks);
     const double seg_end = s ? s->t1 : t_end;
-    const double explicit_bound = solver.stable_time_step();
     const bool exposing = s && s->power > 0.0;
-    // While exposing, a step resolves the beam's passage (0.1 R/v) and the heating under it (0.03 R²/α, which also
-    // bounds a dwell's implicit steps).
-    const double resolve =
-        exposing ? o.source_resolution * std::min(s->speed > 0.0 ? R / s->speed : 1e300, 0.3 * spot_diffusion_time)
-                 : 1e300;
-    double dt_max;
-    if (o.scheme == thermal::Scheme::explicit_euler) {
-      dt_max = o.time_step > 0.0 ? o.time_step : std::min(explicit_bound, resolve);
-      // The local bound's steps are long where the bed is cold: beyond the table bound's (the validated steps) a
-      // step also heats no particle by more than source_heating_per_step from its source (last step's rates; the
-      // beam moves little in a step).
-      if (o.local_bound && o.time_step <= 0.0 && source_heating_rate > 0.0)
-        dt_max = std::min(dt_max, std::max(solver.table_time_step(), o.source_heating_per_step / source_heating_rate));
-    } else if (o.time_step > 0.0) {
-      dt_max = o.time_step;
-    } else {
-      dt_max = o.laser_off ? cooling.next() : exposing ? std::min(resolve, 50.0 * explicit_bound) : 200.0 * explicit_bound;
-    }
-    double dt = std::min(dt_max, seg_end - t);
-    // A sliver left before the segment's end: split the rest into two steps rather than stretch this one past dt_max.
-    if (const double rest = seg_end - t - dt; rest > 0.0 && rest < 1e-3 * dt) dt = 0.5 * (seg_end - t);
-    if (t + dt > t_end) dt = t_end - t;
+    const double dt = step_length(o, s, t, seg_end, t_end, R, spot_diffusion_time,
+                                  {solver.stable_time_step(), solver.table_time_step(), source_heating_rate,
+                                   cooling.next()});
     if (exposing) res.time_step = std::max(res.time_step, dt);
     const io::Vec2 c = s ? s->at(t + 0.5 * dt) : segs.back().to;
     const double P = s ? s->power : 0.0;
