@@ -1,4 +1,4 @@
-// lpbf-scan: the laser scans one layer of a G-code path over a scraped (or cooled) bed — Gusarov volumetric
+// lpbf-scan: the laser scans one layer of a G-code (or CLI) path over a scraped (or cooled) bed — Gusarov volumetric
 // source, conduction through the particle network, latent heat, consolidation (docs/tools/lpbf-scan.md).
 #include <cmath>
 #include <filesystem>
@@ -12,6 +12,7 @@
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
 #include "core/units.hpp"
+#include "io/cli_format.hpp"
 #include "io/gcode.hpp"
 #include "io/stage_file.hpp"
 #include "physics/beam.hpp"
@@ -33,6 +34,23 @@ fs::path snapshot_path(const fs::path& out, std::size_t index) {
   return fs::path(p.string() + buf + out.extension().string());
 }
 
+// The layer's laser path: G-code as written, or a CLI file's contours then hatches at one power and speed.
+io::LaserPath read_laser_path(const std::string& gcode_path, const std::string& cli_path, double jump_speed,
+                              const std::string& dwell_p, double power, double speed) {
+  if (!cli_path.empty()) {
+    io::BuildStyles styles;
+    styles.contour_power = styles.hatch_power = power;
+    styles.contour_speed = styles.hatch_speed = speed;
+    styles.jump_speed = jump_speed;
+    return io::to_laser_path(io::read_cli(cli_path), styles);
+  }
+  io::GcodeReadOptions gopt;
+  gopt.jump_speed = jump_speed;
+  gopt.dwell_p = dwell_p == "s" ? io::GcodeReadOptions::DwellP::seconds : io::GcodeReadOptions::DwellP::milliseconds;
+  gopt.source_name = gcode_path == "-" ? "<stdin>" : gcode_path;
+  return io::read_gcode(gcode_path, gopt);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -50,7 +68,13 @@ int main(int argc, char** argv) {
   std::string source = "gusarov", scheme = "explicit";
   bool active = false;
   app.add_option("bed", bed_path, "Scraped (or cooled) bed, .vtkhdf")->required()->type_name("BED");
-  app.add_option("--gcode", gcode_path, "Laser path, G-code ('-': stdin)")->required()->type_name("FILE");
+  std::string cli_path;
+  auto* gcode_option = app.add_option("--gcode", gcode_path, "Laser path, G-code ('-': stdin)")->type_name("FILE");
+  app.add_option("--cli", cli_path,
+                 "Laser path, a Common Layer Interface file (ASCII or binary; '-': stdin): its contours, then its "
+                 "hatches, at --power and --speed (both required: CLI holds geometry only)")
+      ->type_name("FILE")
+      ->excludes(gcode_option);
   app.add_option("-o,--output", out_path, "Scanned bed, .vtkhdf")->required()->type_name("FILE");
   app.add_option("--layer", layer, "Layer of the path to scan (default: the bed's layer index)");
   cli::add_quantity(app, "--power", power, units::power, "Override the exposure power (default: the G-code's S)")
@@ -143,8 +167,12 @@ int main(int argc, char** argv) {
     fraction("--powder-absorptivity", powder_absorptivity, true);
     fraction("--reflectivity", reflectivity, false);
     if (safety <= 0 || safety > 1) throw UsageError("--safety must be in (0, 1]");
+    if (gcode_path.empty() == cli_path.empty()) throw UsageError("give the laser path: --gcode FILE or --cli FILE");
+    if (!cli_path.empty() && (t.app().count("--power") == 0 || t.app().count("--speed") == 0))
+      throw UsageError("--cli " + cli_path + ": give --power and --speed (a CLI file holds the geometry only)");
+    const std::string path_file = cli_path.empty() ? gcode_path : cli_path;
     std::vector<fs::path> inputs{bed_path};
-    if (gcode_path != "-") inputs.push_back(gcode_path);
+    if (path_file != "-") inputs.push_back(path_file);
     std::vector<fs::path> outputs{out_path};
     if (!png_path.empty()) outputs.push_back(png_path);
     t.check_outputs(inputs, outputs);
@@ -180,11 +208,7 @@ int main(int argc, char** argv) {
     if (!stages::scannable(bed))
       throw Error(bed_path + " was written by stage '" + bed.stage +
                   "'; lpbf-scan needs a scraped or cooled bed, or a bare plate (run lpbf-scrape first)");
-    io::GcodeReadOptions gopt;
-    gopt.jump_speed = jump_speed;
-    gopt.dwell_p = dwell_p == "s" ? io::GcodeReadOptions::DwellP::seconds : io::GcodeReadOptions::DwellP::milliseconds;
-    gopt.source_name = gcode_path == "-" ? "<stdin>" : gcode_path;
-    const io::LaserPath path = io::read_gcode(gcode_path, gopt);
+    const io::LaserPath path = read_laser_path(gcode_path, cli_path, jump_speed, dwell_p, power, speed);
     const auto material = thermal_options.find_material(bed);
     const auto sm = thermal_options.scan_material(material);
 

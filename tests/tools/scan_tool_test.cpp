@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <numbers>
 
+#include "io/cli_format.hpp"
 #include "io/stage_file.hpp"
 #include "support/test_support.hpp"
 
@@ -323,4 +324,49 @@ TEST(ScanTool, dwell_p_reads_milliseconds_or_seconds) {
   int code = 0;
   EXPECT_TRUE(scan_report(dir, "--dwell-p minutes", &code).is_null());
   EXPECT_EQ(code, 2);
+}
+
+// A CLI file as the laser path (--cli, with --power and --speed): the same track as G-code gives the same scan (to
+// the float32 precision of binary CLI); a CLI file without --power/--speed, both paths, neither path and a truncated
+// binary CLI are refused (exit 2, 2, 2, 1) with nothing written.
+TEST(ScanTool, a_cli_file_scans_as_the_same_gcode_and_bad_cli_input_is_refused) {
+  test::TempDir dir;
+  write_bed(dir / "bed.vtkhdf");
+  std::ofstream(dir / "track.gcode") << "G21 G90\n;LAYER:1 Z:0.03\nG0 X0.02 Y0.04\nM3 S10\nG1 X0.14 Y0.04 F30000\nM5\n";
+  io::LayerGeometry g;
+  g.layers.push_back({0.03e-3, {}, {io::Hatches{1, {io::Vec2(0.02e-3, 0.04e-3), io::Vec2(0.14e-3, 0.04e-3)}}}});
+  io::CliWriteOptions binary;
+  binary.binary = true;
+  io::write_cli(dir / "track.cli", g, binary);
+  const auto by_gcode = scan_report(dir, "");
+  ASSERT_FALSE(by_gcode.is_null());
+  const std::string base = (dir / "bed.vtkhdf").string() + " -o " + (dir / "out.vtkhdf").string() + " -q ";
+  const auto r = test::run_tool("lpbf-scan", base + "--cli " + (dir / "track.cli").string() +
+                                                 " --power 10W --speed 0.5m/s --report " + (dir / "c.json").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(dir / "c.json");
+  const auto by_cli = nlohmann::json::parse(in);
+  // Binary CLI holds float32 coordinates (G-code 1 nm): the same scan to 1e-6.
+  for (const char* key : {"max_temperature_K", "absorbed_fraction", "scan_time_s"})
+    EXPECT_NEAR(by_cli[key].get<double>(), by_gcode[key].get<double>(), 1e-6 * by_gcode[key].get<double>()) << key;
+  EXPECT_EQ(by_cli["melted_particles"], by_gcode["melted_particles"]);
+  EXPECT_GT(by_cli["max_temperature_K"].get<double>(), 400.0);
+  fs::remove(dir / "out.vtkhdf");
+  const std::string truncated = test::slurp(dir / "track.cli");
+  std::ofstream(dir / "cut.cli", std::ios::binary) << truncated.substr(0, truncated.size() - 5);
+  const std::pair<std::string, int> refused[] = {
+      {"--cli " + (dir / "track.cli").string(), 2},
+      {"--cli " + (dir / "track.cli").string() + " --gcode " + (dir / "track.gcode").string() + " --power 10W --speed 1", 2},
+      {"--power 10W", 2},
+      {"--cli " + (dir / "cut.cli").string() + " --power 10W --speed 0.5m/s", 1},
+  };
+  for (const auto& [extra, code] : refused) {
+    const auto bad = test::run_tool("lpbf-scan", base + extra);
+    EXPECT_EQ(bad.exit_code, code) << extra << ": " << bad.err;
+    EXPECT_NE(bad.err.find("lpbf-scan: error:"), std::string::npos) << bad.err;
+    EXPECT_FALSE(fs::exists(dir / "out.vtkhdf")) << extra;
+  }
+  EXPECT_NE(test::run_tool("lpbf-scan", base + "--cli " + (dir / "cut.cli").string() + " --power 10W --speed 1")
+                .err.find("cut.cli"),
+            std::string::npos);
 }
