@@ -165,7 +165,9 @@ void expect_refused(const test::TempDir& dir, const std::string& tool, const std
   for (char c : r.err) lines += c == '\n';
   EXPECT_EQ(lines, 1u) << label << ": one message, got: " << r.err;
   EXPECT_NE(r.err.find(named), std::string::npos) << label << ": the message must name " << named << ": " << r.err;
-  if (!fragment.empty()) EXPECT_NE(r.err.find(fragment), std::string::npos) << label << ": " << r.err;
+  if (!fragment.empty()) {
+    EXPECT_NE(r.err.find(fragment), std::string::npos) << label << ": " << r.err;
+  }
   EXPECT_EQ(snapshot(dir.path()), before) << label << ": an input changed or an output was written";
 }
 
