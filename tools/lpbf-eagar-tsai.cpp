@@ -186,7 +186,8 @@ int main(int argc, char** argv) {
   auto* spot_opt = cli::add_quantity(app, "--spot-diameter", spot_diameter, units::length,
                                      "One case: laser spot diameter, read by --spot-definition");
   power_opt->default_str("")->check(cli::ranges::laser_power());
-  speed_opt->default_str("")->check(cli::ranges::scan_speed());
+  // A stationary source (0) is a case the closed form takes.
+  speed_opt->default_str("")->check(cli::plausible(units::speed, 0.0, 50.0, "scan speed", "0 (stationary) to 50 m/s"));
   spot_opt->default_str("")->check(cli::ranges::spot_diameter());
   app.add_option("--spot-definition", spot_definition,
                  "What the spot diameter measures: 1/e2 | d4sigma (both 2w) | fwhm | support (Gusarov's 2R, same "
@@ -234,9 +235,6 @@ int main(int argc, char** argv) {
         throw UsageError("one case needs --power, --speed and --spot-diameter (or --csv FILE for a batch)");
       if (!out_path.empty()) throw UsageError("-o is for a --csv batch");
       if (fit) throw UsageError("--fit-absorptivity needs a --csv batch with a width_um column");
-      if (!(power > 0)) throw UsageError("--power must be positive");
-      if (!(speed >= 0)) throw UsageError("--speed must not be negative");
-      if (!(spot_diameter > 0)) throw UsageError("--spot-diameter must be positive");
     }
     if (absorptivity_opt->count() > 0 && !(absorptivity > 0 && absorptivity <= 1))
       throw UsageError("--absorptivity must lie in (0, 1] (got " + fmt(absorptivity) + ")");

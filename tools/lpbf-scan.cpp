@@ -105,12 +105,20 @@ int main(int argc, char** argv) {
                     "Time step (default: automatic; explicit steps above the stability bound are refused)");
   cli::add_quantity(app, "--extinction-coefficient", extinction, units::inverse_length,
                     "Gusarov extinction coefficient beta (default: 1.5(1-eps)/(eps d32) from the bed)");
-  app.add_option("--reflectivity", reflectivity, "Particle surface reflectivity rho (default: the material's)");
+  // Fractions of the incident power; a reflectivity of 1 reflects everything (Gusarov's solution divides by 1 - rho).
+  const auto fraction = [](const std::string& what) {
+    return cli::plausible(units::dimensionless, 0.0, 1.0, what, "0 to 1");
+  };
+  app.add_option("--reflectivity", reflectivity, "Particle surface reflectivity rho (default: the material's)")
+      ->check(cli::plausible(units::dimensionless, 0.0, std::nextafter(1.0, 0.0), "particle surface reflectivity",
+                             "0 to below 1"));
   app.add_option("--absorptivity", absorptivity,
                  "Absorptivity of dense solid and melt, where the beam meets no powder (default: the material's "
-                 "calibrated model.absorptivity, else its optical.absorptivity)");
+                 "calibrated model.absorptivity, else its optical.absorptivity)")
+      ->check(fraction("absorptivity"));
   app.add_option("--powder-absorptivity", powder_absorptivity,
-                 "Surface-Gaussian absorptivity on powder (default: Gusarov q(0) of the layer)");
+                 "Surface-Gaussian absorptivity on powder (default: Gusarov q(0) of the layer)")
+      ->check(fraction("powder absorptivity"));
   app.add_option("--melt-surface", melt_surface,
                  "Where the beam meets molten powder: in-place (the molten particle) | collapsed (the dense surface "
                  "under the layer, where the melt flows)")
@@ -152,20 +160,6 @@ int main(int argc, char** argv) {
 
   return tool.run(argc, argv, [&](cli::Tool& t) {
     const std::string preset = fidelity.apply(t.app());
-    if (!(spot_diameter > 0)) throw UsageError("--spot-diameter must be positive");
-    // Fractions of the incident power: a reflectivity of 1 reflects everything (Gusarov's solution divides by 1 - rho).
-    const auto fraction = [&](const char* option, double value, bool one_allowed) {
-      if (t.app().count(option) == 0) return;
-      if (!(value >= 0.0 && (one_allowed ? value <= 1.0 : value < 1.0)))
-      {
-        std::ostringstream m;
-        m << option << " must lie in [0, 1" << (one_allowed ? "]" : ")") << ", got " << value;
-        throw UsageError(m.str());
-      }
-    };
-    fraction("--absorptivity", absorptivity, true);
-    fraction("--powder-absorptivity", powder_absorptivity, true);
-    fraction("--reflectivity", reflectivity, false);
     if (safety <= 0 || safety > 1) throw UsageError("--safety must be in (0, 1]");
     if (gcode_path.empty() == cli_path.empty()) throw UsageError("give the laser path: --gcode FILE or --cli FILE");
     if (!cli_path.empty() && (t.app().count("--power") == 0 || t.app().count("--speed") == 0))

@@ -213,7 +213,7 @@ CLI::Validator plausible(units::Dimension dimension, double lo, double hi, const
         } catch (const UsageError&) {
           return "";  // the option's own parser names the problem
         }
-        if (!q.bare && !(q.dimension == dimension)) return "";
+        if (!q.bare && q.dimension != dimension) return "";
         if (q.value >= lo && q.value <= hi) return "";
         std::string message = text + " is not a plausible " + what + " (expected " + range + ")";
         if (q.bare && dimension != units::dimensionless) {

@@ -461,11 +461,13 @@ mechanics::Calibration calibrate_for_powder(const std::vector<double>& diameters
 template <class Archive>
 void transfer_increments(Archive& a, mechanics::State& st, mechanics::IncrementsDone& done, StressResult& res) {
   a.label("lpbf-stress increments 1");
-  auto vectors = [&](std::vector<Vec3>& v) { a.list(v, [&](Vec3& x) {
+  auto vectors = [&](std::vector<Vec3>& v) {
+    a.list(v, [&](Vec3& x) {
       a(x.x());
       a(x.y());
       a(x.z());
-    }); };
+    });
+  };
   vectors(st.u);
   a.list(st.spring_offset);
   a.list(st.spring_plastic);

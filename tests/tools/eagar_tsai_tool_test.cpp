@@ -234,6 +234,9 @@ TEST(EagarTsaiTool, usage_errors_exit_two) {
            std::string("--power 200W --speed 1m/s --spot-diameter 80um --absorptivity 1.5"),
            std::string("--power 200m/s --speed 1m/s --spot-diameter 80um"),  // wrong unit
            std::string("--power 200W --speed 1m/s --spot-diameter 80um --spot-definition radius"),
+           std::string("--power 0W --speed 1m/s --spot-diameter 80um"),     // implausible (cli::ranges)
+           std::string("--power 200W --speed -1m/s --spot-diameter 80um"),  // negative speed
+           std::string("--power 200W --speed 1m/s --spot-diameter 80"),     // 80 m: no unit
            csv + " -o " + q(dir / "rows.csv"),  // output over the input
            csv + " -o - --report -",
        }) {
@@ -241,4 +244,7 @@ TEST(EagarTsaiTool, usage_errors_exit_two) {
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.err;
   }
   EXPECT_EQ(slurp(dir / "rows.csv"), "power_W,speed_m_s,laser_diameter_um\n200,1,80\n");
+  // A stationary source is a case of the closed form, not a usage error.
+  const auto stationary = run_tool("lpbf-eagar-tsai", "--power 100W --speed 0 --spot-diameter 80um -q");
+  EXPECT_EQ(stationary.exit_code, 0) << stationary.err;
 }
