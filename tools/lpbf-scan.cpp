@@ -68,6 +68,7 @@ int main(int argc, char** argv) {
   std::string spot_definition = "1/e2", melt_surface = "collapsed", melt_reflection = "lost";
   double time_step = 0, snapshot_every = 0, observe_every = 0, cool_time = 0, jump_speed = 5.0;
   double safety = 0.9, active_margin = 0, active_threshold = 1.0, active_depth = 0;
+  int active_far_steps = 1;
   std::string source = "gusarov", scheme = "explicit";
   bool active = false, resume = false;
   app.add_option("bed", bed_path, "Scraped (or cooled) bed, .vtkhdf")->required()->type_name("BED");
@@ -148,6 +149,11 @@ int main(int argc, char** argv) {
                     "default: the whole depth)")
       ->check(cli::plausible(units::length, 0.0, std::numeric_limits<double>::infinity(), "active-region depth",
                              "0 or more"));
+  app.add_option("--active-far-steps", active_far_steps,
+                 "Multirate far field: active particles without a source whose own explicit bound is at least N "
+                 "steps are integrated together, before their pending time passes that bound (their links to the "
+                 "beam's particles still every step); 1: every active particle every step (explicit scheme only)")
+      ->check(CLI::Range(1, 1000));
   cli::add_quantity(app, "--cool-time", cool_time, units::duration, "Time integrated after the path ends");
   cli::add_resume_flag(app, resume, "between two time steps");
   cli::add_quantity(app, "--observe-every", observe_every, units::duration,
@@ -215,6 +221,7 @@ int main(int argc, char** argv) {
     o.active_margin = active_margin;
     o.active_threshold = active_threshold;
     o.active_depth = active_depth;
+    o.active_far_steps = active_far_steps;
     o.observe_every = observe_every;
     o.snapshot_every = snapshot_every;
 
@@ -286,7 +293,9 @@ int main(int argc, char** argv) {
     r["resumed"] = resumable.resumed();
     r["fidelity"] = preset;
     r["active_region"] = {
-        {"on", active}, {"margin_m", active_margin}, {"threshold_K", active_threshold}, {"depth_m", active_depth}};
+        {"on", active},         {"margin_m", active_margin},          {"threshold_K", active_threshold},
+        {"depth_m", active_depth}, {"far_steps", active_far_steps},    {"far_catch_ups", res.far_catch_ups},
+        {"mean_far_particles", res.mean_far_particles}};
     r["explicit_bound"] = o.local_bound ? "local" : "table";
     auto track_json = [](const stages::TrackMeasure& m) {
       return nlohmann::json{{"width_m", m.width},     {"depth_m", m.depth},

@@ -253,70 +253,111 @@ struct ColumnGrid {
 // margin (down to `floor`: the beam's window need not reach the cold layers deep below, whose particles join once
 // they are hot), those still away from their initial temperature, and every particle with a source; their links
 // and the neighbours across them (which receive the flux: energy is conserved exactly), their baths and surfaces.
+//
+// Multirate far field (far_steps > 1): a core particle without a source whose own explicit bound is at least
+// far_steps times the step's bound is "far": it still receives, every step, the flux of its links to the near
+// particles, but its links to other far particles (and to the cold particles outside), its baths and its surface
+// are integrated together in one catch-up step over the time since the last one, taken before that time exceeds
+// the far particles' own bound (Solver::step_far). Each link belongs to one of the two parts, so energy is
+// conserved exactly; each part is a positivity-preserving explicit step of its own links (the catch-up no longer
+// than its particles' bound), so their sequence obeys the maximum principle: an operator splitting of the network
+// by link (a multirate explicit scheme; Gear & Wells 1984, BIT 24:484, for the idea). The far links lag by at most
+// one catch-up, which is their own stable step: where the bed is dense and cold the bound is many times the one
+// the melt sets for the step.
 class ActiveRegion {
  public:
   ActiveRegion(const thermal::BedNetwork& bn, const Particles& p, double reach, double margin, double threshold,
-               double floor)
-      : bn_(bn), window_(reach + margin), margin_(margin), threshold_(threshold), mark_(p.size(), 0),
-        touched_flag_(p.size(), 0), particle_bits_(p.size() / 64 + 1, 0), link_bits_(bn.network.links() / 64 + 1, 0) {
+               double floor, int far_steps)
+      : bn_(bn), p_(p), window_(reach + margin), near_reach_(reach + 0.5 * margin), margin_(margin),
+        threshold_(threshold), far_steps_(far_steps),
+        mark_(p.size(), 0), touched_flag_(p.size(), 0), near_flag_(p.size(), 0), far_flag_(p.size(), 0),
+        particle_bits_(p.size() / 64 + 1, 0), link_bits_(bn.network.links() / 64 + 1, 0) {
     grid_.init(bn.lo.x(), bn.lo.y(), bn.hi.x(), bn.hi.y(), std::max(bn.d50, 1e-12));
     for (std::size_t i = 0; i < p.size(); ++i)
       if (p.position[i].z() >= floor) grid_.insert(static_cast<std::uint32_t>(i), p.position[i].x(), p.position[i].y());
   }
-  // Rebuilds the subset every 10 steps, or when the beam moved a quarter of the margin, switched on or off, or a
-  // source particle lies outside it (between rebuilds the update is conservative either way).
-  void update(const io::Vec2& c, bool laser_on, const std::vector<double>& T, const std::vector<double>& T0,
-              const std::vector<std::uint32_t>& sources) {
+  // Whether the next update() rebuilds the subsets: every 10 steps, or when the beam moved a quarter of the
+  // margin, switched on or off, or a source particle is not a near core particle (between rebuilds the update is
+  // conservative either way). The far part's pending time is caught up before a rebuild.
+  bool due(const io::Vec2& c, bool laser_on, const std::vector<std::uint32_t>& sources) const {
     bool rebuild = !built_ || steps_ >= 10 || laser_on != built_on_ || (c - built_at_).norm() > 0.25 * margin_;
     for (auto i : sources) rebuild = rebuild || mark_[i] != 1;
-    if (rebuild) {
-      hot_.clear();
-      for (auto i : subset_.particles) {
-        if (std::abs(T[i] - T0[i]) > threshold_) hot_.push_back(i);
+    return rebuild;
+  }
+  // bound(i): particle i's own explicit bound (s); step_bound: the bound that sizes the step.
+  template <class Bound>
+  void update(const io::Vec2& c, bool laser_on, const std::vector<double>& T, const std::vector<double>& T0,
+              const std::vector<std::uint32_t>& sources, Bound&& bound, double step_bound) {
+    if (!due(c, laser_on, sources)) return;
+    if (pending_ > 0.0) throw Error("active region: rebuilt with far time pending (catch up first)");
+    hot_.clear();
+    for (const auto* list : {&subset_.particles, &far_.particles})
+      for (auto i : *list) {
+        if (mark_[i] != 0 && std::abs(T[i] - T0[i]) > threshold_) hot_.push_back(i);
         mark_[i] = 0;
       }
-      build(c, laser_on, sources);
-      for (auto i : subset_.particles)
+    build(c, laser_on, sources, bound, step_bound);
+    for (const auto* list : {&subset_.particles, &far_.particles})
+      for (auto i : *list)
         if (!touched_flag_[i]) {
           touched_flag_[i] = 1;
           touched_.push_back(i);
         }
-      built_ = true;
-      built_at_ = c;
-      built_on_ = laser_on;
-      steps_ = 0;
-    }
+    built_ = true;
+    built_at_ = c;
+    built_on_ = laser_on;
+    steps_ = 0;
   }
-  // The step is taken on the subset as it stands.
-  void stepped() {
+  // The step (dt) is taken on the near subset as it stands; the far part's pending time grows by it.
+  void stepped(double dt) {
     ++steps_;
     size_sum_ += static_cast<double>(subset_.particles.size());
     ++updates_;
+    if (!far_.particles.empty()) pending_ += dt;
   }
-  const thermal::Subset& subset() const { return subset_; }
+  const thermal::Subset& subset() const { return subset_; }  // the near part: integrated every step
+  const thermal::Subset& far() const { return far_; }        // the far part: integrated in catch-up steps
+  double pending() const { return pending_; }                // s of far time not yet integrated
+  double far_bound() const { return far_bound_; }            // the far core's smallest own bound at the build
+  void caught_up() {
+    pending_ = 0.0;
+    ++catch_ups_;
+    far_sum_ += static_cast<double>(far_.particles.size());
+  }
   const std::vector<std::uint32_t>& touched() const { return touched_; }  // every particle a subset held
   double mean_size() const { return updates_ ? size_sum_ / static_cast<double>(updates_) : 0.0; }
+  double mean_far_size() const { return catch_ups_ ? far_sum_ / static_cast<double>(catch_ups_) : 0.0; }
+  std::size_t catch_ups() const { return catch_ups_; }
   template <class Archive>
   void transfer(Archive& a) {
     a.label("active region");
     const std::size_t n = mark_.size();
     a.list(subset_.particles), a.list(subset_.links), a.list(subset_.baths), a.list(subset_.surfaces);
+    a.list(far_.particles), a.list(far_.links), a.list(far_.baths), a.list(far_.surfaces);
     a.list(mark_), a.list(touched_flag_), a.list(hot_), a.list(touched_);
     a(built_), a(built_on_), a(built_at_.x()), a(built_at_.y()), a(steps_), a(size_sum_), a(updates_);
+    a(pending_), a(far_bound_), a(catch_ups_), a(far_sum_);
     if constexpr (Archive::reading)
       if (mark_.size() != n || touched_flag_.size() != n) a.fail("its active region belongs to another bed");
   }
 
  private:
-  void build(const io::Vec2& c, bool laser_on, const std::vector<std::uint32_t>& sources) {
-    subset_.particles.clear();
-    subset_.links.clear();
-    subset_.baths.clear();
-    subset_.surfaces.clear();
+  // mark_: 1 near core, 3 far core, 2 an endpoint only (of either part's links), 0 not in a subset.
+  template <class Bound>
+  void build(const io::Vec2& c, bool laser_on, const std::vector<std::uint32_t>& sources, Bound&& bound,
+             double step_bound) {
+    for (auto* s : {&subset_, &far_}) {
+      s->particles.clear();
+      s->links.clear();
+      s->baths.clear();
+      s->surfaces.clear();
+    }
+    std::vector<std::uint32_t>& core = core_;
+    core.clear();
     auto add_core = [&](std::uint32_t i) {
       if (mark_[i] == 1) return;
       mark_[i] = 1;
-      subset_.particles.push_back(i);
+      core.push_back(i);
     };
     if (laser_on)
       grid_.for_columns(c.x(), c.y(), window_, [&](int ci, int cj) {
@@ -324,31 +365,61 @@ class ActiveRegion {
       });
     for (auto i : hot_) add_core(i);
     for (auto i : sources) add_core(i);
+    // The far core: no source, not within the reach a source can come into before the next rebuild (the beam's
+    // reach and half the margin: a rebuild follows a quarter margin's move), and a bound of at least far_steps
+    // steps.
+    if (far_steps_ > 1) {
+      for (auto i : sources) near_flag_[i] = 1;
+      const double far_needs = far_steps_ * step_bound;
+      far_bound_ = std::numeric_limits<double>::infinity();
+      for (auto i : core)
+        if (!near_flag_[i] && !(laser_on && (p_.position[i].head<2>() - c).norm() < near_reach_)) {
+          const double b = bound(i);
+          if (b >= far_needs) {
+            mark_[i] = 3;
+            far_bound_ = std::min(far_bound_, b);
+          }
+        }
+      for (auto i : sources) near_flag_[i] = 0;
+    }
+    auto add_to = [&](thermal::Subset& s, std::vector<std::uint8_t>& in, std::uint32_t i) {
+      if (in[i]) return;
+      in[i] = 1;
+      s.particles.push_back(i);
+    };
     const auto& net = bn_.network;
-    const std::size_t ncore = subset_.particles.size();
-    for (std::size_t k = 0; k < ncore; ++k) {
-      const std::uint32_t i = subset_.particles[k];
+    for (const std::uint32_t i : core) {
+      const bool near = mark_[i] == 1;
+      thermal::Subset& s = near ? subset_ : far_;
+      std::vector<std::uint8_t>& in = near ? near_flag_ : far_flag_;
+      add_to(s, in, i);
       for (std::uint32_t a = bn_.adj_start[i]; a < bn_.adj_start[i + 1]; ++a) {
         const std::uint32_t l = bn_.adj[a];
         const std::uint32_t j = net.li[l] == i ? net.lj[l] : net.li[l];
-        if (mark_[j] == 1) {
-          if (i < j) subset_.links.push_back(l);
+        const std::uint8_t mj = mark_[j];
+        if (mj == 1 || mj == 3) {  // between two core particles: the near part's if either end is near
+          if (!near && mj == 1) continue;
+          if (mj == mark_[i] && j < i) continue;  // the same part's: once, from its lower end
+          s.links.push_back(l);
+          add_to(s, in, j);
         } else {
-          subset_.links.push_back(l);
-          if (mark_[j] == 0) {
-            mark_[j] = 2;
-            subset_.particles.push_back(j);
-          }
+          s.links.push_back(l);
+          if (mj == 0) mark_[j] = 2;
+          add_to(s, in, j);
         }
       }
-      for (auto b : bn_.baths_of[i]) subset_.baths.push_back(b);
-      if (bn_.surface_index[i] >= 0) subset_.surfaces.push_back(static_cast<std::uint32_t>(bn_.surface_index[i]));
+      for (auto b : bn_.baths_of[i]) s.baths.push_back(b);
+      if (bn_.surface_index[i] >= 0) s.surfaces.push_back(static_cast<std::uint32_t>(bn_.surface_index[i]));
     }
-    // Endpoints only (mark 2) are not integrated against their baths or surfaces this step (no flux except
-    // through the core's links), which is exact for their undisturbed state.
+    // Endpoints only are not integrated against their baths or surfaces by a part that does not own them (no flux
+    // except through the part's links), which is exact for their undisturbed state.
     // In memory order (the bed is bricked), so the integration walks the arrays forwards.
-    in_order(subset_.particles, particle_bits_);
-    in_order(subset_.links, link_bits_);
+    for (auto* s : {&subset_, &far_}) {
+      for (auto i : s->particles) (s == &subset_ ? near_flag_ : far_flag_)[i] = 0;
+      in_order(s->particles, particle_bits_);
+      in_order(s->links, link_bits_);
+    }
+    if (far_.particles.empty()) far_bound_ = 0.0;
   }
   // Sorts distinct indices through a bitmap (`bits` all zero, and left so): O(size + range/64), where std::sort's
   // O(size log size) of a rebuild every 10 steps cost as much as the steps' conduction.
@@ -369,17 +440,21 @@ class ActiveRegion {
   }
 
   const thermal::BedNetwork& bn_;
-  double window_, margin_, threshold_;
+  const Particles& p_;  // the positions the window is measured on
+  double window_, near_reach_, margin_, threshold_;
+  int far_steps_;
   ColumnGrid grid_;
-  thermal::Subset subset_;
-  std::vector<std::uint8_t> mark_, touched_flag_;
-  std::vector<std::uint64_t> particle_bits_, link_bits_;  // in_order's scratch
-  std::vector<std::uint32_t> hot_, touched_;
+  thermal::Subset subset_, far_;
+  std::vector<std::uint8_t> mark_, touched_flag_, near_flag_, far_flag_;  // the flags: build's scratch
+  std::vector<std::uint64_t> particle_bits_, link_bits_;                 // in_order's scratch
+  std::vector<std::uint32_t> hot_, touched_, core_;
   bool built_ = false, built_on_ = false;
   io::Vec2 built_at_ = io::Vec2::Zero();
   int steps_ = 0;
   double size_sum_ = 0.0;
   std::size_t updates_ = 0;
+  double pending_ = 0.0, far_bound_ = 0.0, far_sum_ = 0.0;
+  std::size_t catch_ups_ = 0;
 };
 
 // States, peaks and bonds. A particle at or above the liquidus is molten; a molten particle below the solidus is
@@ -877,7 +952,8 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     active.emplace(bn, p0, source.reach(), o.active_margin > 0.0 ? o.active_margin : 2.0 * R + 3.0 * bn.d50,
                    o.active_threshold,
                    o.active_depth > 0.0 ? res.reference_plane - o.active_depth
-                                        : -std::numeric_limits<double>::infinity());
+                                        : -std::numeric_limits<double>::infinity(),
+                   o.scheme == thermal::Scheme::explicit_euler && o.time_step <= 0.0 ? o.active_far_steps : 1);
   std::vector<double> Q(n, 0.0);
   std::vector<std::uint32_t> receivers;
   std::vector<std::uint8_t> pool_mark(n, 0);
@@ -966,6 +1042,24 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     all_indices.resize(n);
     for (std::size_t i = 0; i < n; ++i) all_indices[i] = static_cast<std::uint32_t>(i);
   }
+  // The far part of the active region over its pending time (in pieces no longer than its particles' bound), then
+  // its particles' states and track peaks.
+  auto far_catch_up = [&]() {
+    const thermal::Subset& far = active->far();
+    double bound = std::numeric_limits<double>::infinity();
+    for (auto i : far.particles) bound = std::min(bound, solver.particle_time_step(i));
+    const double pending = active->pending();
+    const auto pieces = static_cast<int>(std::ceil(pending / bound * (1.0 - 1e-12)));
+    for (int k = 0; k < std::max(pieces, 1); ++k) solver.step_far(pending / std::max(pieces, 1), far);
+    active->caught_up();
+    const auto& T_now = solver.temperature();
+    const bool recording = tracks.recording();
+    for (auto i : far.particles) {
+      consolidation.update(i, T_now[i]);
+      if (recording) tracks.record(i, T_now[i]);
+    }
+    consolidation.finish_step();
+  };
   // Checkpoint and resume: the loop's whole state between two steps (each part's own transfer); what is not in it
   // is made again from the same inputs, as above.
   auto transfer_state = [&](auto& a) {
@@ -1028,14 +1122,18 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
       for (auto i : receivers) Q[i] = 0.0;
       receivers.clear();
       absorbed = source.deposit(c, P, Q, receivers);
-      if (active) active->update(c, exposing, solver.temperature(), p0.temperature, receivers);
+      if (active) {
+        if (active->pending() > 0.0 && active->due(c, exposing, receivers)) far_catch_up();
+        active->update(c, exposing, solver.temperature(), p0.temperature, receivers,
+                       [&](std::uint32_t i) { return solver.particle_time_step(i); }, bound);
+      }
       if (!bound_by_subset) break;
       subset_bound = solver.stable_time_step(active->subset());
       if (dt <= subset_bound * (1.0 + 1e-12) || !(subset_bound < bound)) break;
       bound = subset_bound;
     }
     if (exposing) res.time_step = std::max(res.time_step, dt);
-    if (active) active->stepped();
+    if (active) active->stepped(dt);
     if (cap_heating) {
       source_heating_rate = 0.0;  // K/s, the fastest source heating of this step
       for (auto i : receivers)
@@ -1073,6 +1171,8 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
       if (recording) tracks.record(i, T_now[i]);
     }
     consolidation.finish_step();
+    // The far part before its pending time would pass its bound at the next step of this length.
+    if (active && active->pending() > 0.0 && active->pending() + dt > active->far_bound()) far_catch_up();
 
     if (t >= next_observe * (1.0 - 1e-9) || t >= t_end * (1.0 - 1e-12) || res.reached_stop_temperature) {
       observe(t, c, P);
@@ -1090,6 +1190,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     }
     if (res.reached_stop_temperature) break;
   }
+  if (active && active->pending() > 0.0) far_catch_up();
   tracks.close(res.tracks);
   res.simulated_time = t_stop > 0.0 ? t_stop : t;
   res.integration_wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
@@ -1108,6 +1209,8 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   if (led.delivered > 0.0) res.powder_share /= led.delivered;
   res.absorbed_power_scatter = scatter.relative_std();
   res.mean_active_particles = active ? active->mean_size() : static_cast<double>(n);
+  res.mean_far_particles = active ? active->mean_far_size() : 0.0;
+  res.far_catch_ups = active ? active->catch_ups() : 0;
   if (!res.tracks.empty()) {
     std::vector<double> w, d, l;
     for (const auto& tr : res.tracks) {

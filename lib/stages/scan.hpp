@@ -106,6 +106,9 @@ struct ScanOptions {
   double active_margin = 0.0;           // m around the beam; 0: 2R + 3 d50
   double active_threshold = 1.0;        // K: a particle is "hot" while |T - T_0| exceeds this
   double active_depth = 0.0;            // m below the reference plane the beam's window reaches; 0: the whole depth
+  // Multirate far field: active particles without a source whose own explicit bound is at least this many steps'
+  // are integrated together in catch-up steps (scan.cpp, ActiveRegion); 1: every active particle every step.
+  int active_far_steps = 1;
   // Cooling (lpbf-cool): the laser stays off; the bed is integrated for `max_time`, or until every particle
   // is at or below `stop_temperature` + `stop_tolerance` when stop_temperature > 0. Implicit steps then grow
   // geometrically while the temperatures change slowly (a long dwell in a few hundred steps).
@@ -190,7 +193,9 @@ struct ScanResult {
   double scan_time = 0.0;            // s
   double scanned_length = 0.0;       // m, exposed path length
   std::size_t steps = 0, links = 0, bonds_formed = 0, melted = 0;
-  double mean_active_particles = 0.0;
+  double mean_active_particles = 0.0;  // integrated every step (the near part)
+  double mean_far_particles = 0.0;     // in the far part's catch-up steps (multirate), per catch-up
+  std::size_t far_catch_ups = 0;
   double integration_wall_time = 0.0;  // s, the time loop only
   thermal::Solver::ImplicitWork implicit;  // the implicit steps' passes and CG iterations (cooling)
   std::vector<std::size_t> probe_particles;

@@ -148,6 +148,25 @@ double Solver::stable_time_step(const Subset& active) const {
   return rate > 0.0 ? opt_.safety * props_.c_min / rate : std::numeric_limits<double>::infinity();
 }
 
+double Solver::particle_time_step(std::size_t i) const {
+  if (local_) return opt_.safety * local_bound_.of(i);
+  return gsum_[i] > 0.0 ? opt_.safety * net_.heat_mass[i] * props_.c_min / gsum_[i]
+                        : std::numeric_limits<double>::infinity();
+}
+
+void Solver::step_far(double dt, const Subset& part) {
+  if (!(dt > 0.0)) throw UsageError("thermal step: time step must be positive");
+  if (opt_.scheme != Scheme::explicit_euler) throw UsageError("a far-part step is implemented for the explicit scheme only");
+  for (std::uint32_t i : part.particles)
+    if (dt > particle_time_step(i) * (1.0 + 1e-12)) {
+      std::ostringstream m;
+      m << "far-part step " << dt << " s exceeds the explicit stability bound " << particle_time_step(i)
+        << " s of particle " << i;
+      throw UsageError(m.str());
+    }
+  step_explicit(dt, {}, &part);
+}
+
 void Solver::link_changed(std::size_t l, double old_g) {
   csr_g_[csr_pos_[l]] = 0.5 * net_.g[l];
   if (local_) local_bound_.link_changed(l);

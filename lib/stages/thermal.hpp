@@ -119,6 +119,8 @@ class LocalBound {
  public:
   void build(const Network& net, const Properties& props, const std::vector<double>& T, double band);
   double min() const { return tree_.empty() ? std::numeric_limits<double>::infinity() : tree_[1]; }
+  // Particle i's own entry: m_i c_lo / Σ G at k_hi (s; before the safety factor).
+  double of(std::size_t i) const { return tree_[tree_.size() / 2 + i]; }
   // Particle i at temperature T has left the band its entry covers (the entry needs moved()).
   bool left_band(std::size_t i, double T) const { return std::abs(T - Tref_[i]) > band_; }
   // Particle i's temperature left its band: its entry and its neighbours' from T.
@@ -157,6 +159,12 @@ class Solver {
   double stable_time_step(const Subset& active) const;
   // The table bound (safety · min_i C_i/Σ_j G_ij at k_max, c_min) whichever bound the explicit scheme uses.
   double table_time_step() const { return stable_dt_; }
+  // Particle i's own bound: safety · C_i/Σ_j G_ij (LocalBound's entry with the local bound, else at k_max, c_min).
+  double particle_time_step(std::size_t i) const;
+  // An explicit step of dt on `part` alone, without sources and without advancing time(): the catch-up of an
+  // active region's far part (stages/scan.cpp), whose links the steps of the near part left out. Throws
+  // lpbf::UsageError when dt exceeds the bound of a particle of `part`.
+  void step_far(double dt, const Subset& part);
   // Advances by dt with sources Q (W per particle; empty: none). Throws lpbf::UsageError for an explicit dt
   // above the stability bound, lpbf::Error on divergence. `active` (explicit only) restricts the update.
   void step(double dt, const std::vector<double>& Q, const Subset* active = nullptr);

@@ -40,6 +40,21 @@ ScanMaterial constant_material(double k = 20.0, double c = 500.0, physics::Melti
   return m;
 }
 
+// Three particles in a chain, the last 1,000x lighter (it sets the whole network's bound), and the subset of the
+// first two (whose own bound is 100x longer).
+struct LightEnd {
+  thermal::Network net = [] {
+    thermal::Network n;
+    n.heat_mass = {1e-9, 1e-9, 1e-12};
+    n.add_link(0, 1, 1e-5);
+    n.add_link(1, 2, 1e-5);
+    return n;
+  }();
+  thermal::Properties props = thermal::constant_properties(20.0, 500.0, steel);
+  thermal::Solver solver{net, props, {400.0, 300.0, 300.0}, {}};
+  thermal::Subset first_two{{0, 1}, {0}, {}, {}};
+};
+
 using test::dwell_path;
 using test::line_path;
 
@@ -144,15 +159,9 @@ TEST(Scan, active_region_steps_at_the_bound_of_the_particles_it_integrates) {
   EXPECT_LT(std::abs(act.track_median.width - full.track_median.width), 0.1 * d);
   EXPECT_LT(act.ledger.relative_error(), 1e-6);
   // The solver refuses a step above the subset's bound (and takes the global bound's steps on a subset).
-  thermal::Network net;
-  net.heat_mass = {1e-9, 1e-9, 1e-12};
-  net.add_link(0, 1, 1e-5);
-  net.add_link(1, 2, 1e-5);
-  auto props = thermal::constant_properties(20.0, 500.0, steel);
-  thermal::Solver solver(net, props, {400.0, 300.0, 300.0}, {});
-  thermal::Subset first_two;
-  first_two.particles = {0, 1};
-  first_two.links = {0};
+  LightEnd chain;
+  auto& solver = chain.solver;
+  const auto& first_two = chain.first_two;
   EXPECT_GT(solver.stable_time_step(first_two), 100.0 * solver.stable_time_step());
   EXPECT_NO_THROW(solver.step(solver.stable_time_step(first_two), {}, &first_two));
   EXPECT_THROW(solver.step(1.01 * solver.stable_time_step(first_two), {}, &first_two), UsageError);
@@ -185,6 +194,52 @@ TEST(Scan, active_depth_leaves_the_cold_depths_out_and_keeps_the_answer) {
   EXPECT_LT(std::abs(shallow.track_median.depth - whole.track_median.depth), 0.1 * d);
   EXPECT_NEAR(double(shallow.melted), double(whole.melted), 0.01 * double(whole.melted));
   EXPECT_LT(shallow.ledger.relative_error(), 1e-6);
+}
+
+// The multirate far field (--active-far-steps): with a melt 10x as conductive as the solid (as a melt factor
+// makes it), the melt's particles set the step, and the active particles away from the beam, whose own bound is many
+// such steps, are integrated in catch-up steps. Against the same run without it: the same peak and track within
+// 0.5 %, the ledger closed, fewer particles integrated per step, and every far catch-up within its particles' own
+// bound (Solver::step_far refuses one above it).
+TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step) {
+  const double d = 10e-6;
+  auto bed = lattice_bed(70, 16, 6, 3, d);
+  ScanMaterial m = constant_material();
+  m.properties = thermal::make_properties(
+      [](double T) { return T >= steel.liquidus ? 200.0 : T <= steel.solidus ? 20.0 : 110.0; },
+      [](double) { return 500.0; }, steel, 200.0, 12000.0, 1.0);
+  ScanOptions o;
+  o.active_region = true;
+  o.active_margin = 20e-6;
+  o.local_bound = true;
+  auto path = line_path({30e-6, 0.0}, {670e-6, 0.0}, 25.0, 0.5);
+  auto every = scan(bed, path, m, o);
+  o.active_far_steps = 8;
+  auto multi = scan(bed, path, m, o);
+  std::printf("far field: Tmax %.2f / %.2f K, width %.2f / %.2f um, depth %.2f / %.2f um, melted %zu / %zu; "
+              "near %.0f + far %.0f (%zu catch-ups in %zu steps) against %.0f a step\n",
+              multi.max_temperature, every.max_temperature, multi.track_median.width * 1e6,
+              every.track_median.width * 1e6, multi.track_median.depth * 1e6, every.track_median.depth * 1e6,
+              multi.melted, every.melted, multi.mean_active_particles, multi.mean_far_particles, multi.far_catch_ups,
+              multi.steps, every.mean_active_particles);
+  ASSERT_GT(every.melted, 0u);
+  EXPECT_GT(multi.far_catch_ups, 0u);
+  EXPECT_LT(multi.far_catch_ups * 2, multi.steps) << "a catch-up covers several steps";
+  EXPECT_LT(multi.mean_active_particles, 0.8 * every.mean_active_particles);
+  EXPECT_LT(std::abs(multi.max_temperature - every.max_temperature) / every.max_temperature, 5e-3);
+  EXPECT_LT(std::abs(multi.track_median.width - every.track_median.width), 0.1 * d);
+  EXPECT_LT(std::abs(multi.track_median.depth - every.track_median.depth), 0.1 * d);
+  EXPECT_NEAR(double(multi.melted), double(every.melted), 0.005 * double(every.melted));
+  EXPECT_LT(multi.ledger.relative_error(), 1e-9);
+  // The catch-up step is refused above its particles' own bound.
+  LightEnd chain;
+  auto& solver = chain.solver;
+  const auto& first_two = chain.first_two;
+  const double b = std::min(solver.particle_time_step(0), solver.particle_time_step(1));
+  EXPECT_GT(b, 100.0 * solver.stable_time_step());
+  EXPECT_NO_THROW(solver.step_far(b, first_two));
+  EXPECT_EQ(solver.time(), 0.0) << "a catch-up does not advance the clock";
+  EXPECT_THROW(solver.step_far(1.01 * b, first_two), UsageError);
 }
 
 TEST(Scan, refuses_a_bed_that_is_not_scraped_or_cooled) {
