@@ -56,6 +56,10 @@ METHODS = {
     "balanced": ["--fidelity", "balanced"],
     "fast": ["--fidelity", "fast"],
     "active-1K": ["--active-region", "--active-margin", "0m", "--active-threshold", "1K"],
+    # The far field of issue 12, a multirate one (the active particles whose own bound is 8 steps or more stepped
+    # together), on the print's active-region settings with the local bound it needs to tell near from far.
+    "far-field-8": ["--active-region", "--active-margin", "0m", "--active-threshold", "1K", "--explicit-bound",
+                    "local", "--active-far-steps", "8"],
     "local-bound": ["--explicit-bound", "local"],
     "implicit-2us": ["--scheme", "implicit", "--time-step", "2us"],
     "implicit-8us": ["--scheme", "implicit", "--time-step", "8us"],
