@@ -86,8 +86,8 @@ if (figure eq "tradeoff_thermal") {
     set xlabel "wall time of lpbf-scan (s)"
     set key outside right top
     set format y "%g"
-    methods = "reference balanced fast active-1K local-bound implicit-2us implicit-8us apparent no-evaporation surface-source"
-    colours = "#440154 #482475 #414487 #355f8d #2a788e #21918c #22a884 #44bf70 #7ad151 #fde725"
+    # methods: tradeoff.py's METHODS, in its order (passed with -e)
+    colours = "#440154 #482576 #414487 #35608d #2a788e #21918c #22a884 #43bf71 #7ad151 #bcdf27 #fde725"
     m(i) = word(methods, i)
     c(i) = word(colours, i)
     # errors of 0 (the reference itself) drawn on the bottom edge

@@ -276,7 +276,7 @@ def cmd_thermal(a):
             pts = sorted((r["wall_time_s"], 100 * r[err]) for r in sub if r[f"pareto_{err}"] == 1)
             fronts[err] = os.path.join(a.work, f"front_{row}_{err}.csv")
             write_atomic(fronts[err], "wall_time_s,error_percent\n" + "".join(f"{w:.6g},{max(e, 0.1):.6g}\n" for w, e in pts))  # 0: the bottom edge
-        gnuplot(figure="tradeoff_thermal", csv=sub_path, title=title,
+        gnuplot(figure="tradeoff_thermal", csv=sub_path, title=title, methods=" ".join(METHODS),
                 out=os.path.join(a.figures, f"tradeoff_thermal_{row}.png"), measured=1 if meas else 0,
                 front_tmax=fronts["max_temperature_error"], front_width=fronts["width_error"],
                 front_measured=fronts["measured_width_error"])
