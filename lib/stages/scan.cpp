@@ -267,20 +267,21 @@ struct ColumnGrid {
 class ActiveRegion {
  public:
   ActiveRegion(const thermal::BedNetwork& bn, const Particles& p, double reach, double margin, double threshold,
-               double floor, int far_steps)
+               double floor, int rebuild_steps, int far_steps)
       : bn_(bn), p_(p), window_(reach + margin), near_reach_(reach + 0.5 * margin), margin_(margin),
-        threshold_(threshold), far_steps_(far_steps),
+        threshold_(threshold), rebuild_steps_(rebuild_steps), far_steps_(far_steps),
         mark_(p.size(), 0), touched_flag_(p.size(), 0), near_flag_(p.size(), 0), far_flag_(p.size(), 0),
         particle_bits_(p.size() / 64 + 1, 0), link_bits_(bn.network.links() / 64 + 1, 0) {
     grid_.init(bn.lo.x(), bn.lo.y(), bn.hi.x(), bn.hi.y(), std::max(bn.d50, 1e-12));
     for (std::size_t i = 0; i < p.size(); ++i)
       if (p.position[i].z() >= floor) grid_.insert(static_cast<std::uint32_t>(i), p.position[i].x(), p.position[i].y());
   }
-  // Whether the next update() rebuilds the subsets: every 10 steps, or when the beam moved a quarter of the
+  // Whether the next update() rebuilds the subsets: every rebuild_steps steps (a particle that became hot as an
+  // endpoint joins the core then), or when the beam moved a quarter of the
   // margin, switched on or off, or a source particle is not a near core particle (between rebuilds the update is
   // conservative either way). The far part's pending time is caught up before a rebuild.
   bool due(const io::Vec2& c, bool laser_on, const std::vector<std::uint32_t>& sources) const {
-    bool rebuild = !built_ || steps_ >= 10 || laser_on != built_on_ || (c - built_at_).norm() > 0.25 * margin_;
+    bool rebuild = !built_ || steps_ >= rebuild_steps_ || laser_on != built_on_ || (c - built_at_).norm() > 0.25 * margin_;
     for (auto i : sources) rebuild = rebuild || mark_[i] != 1;
     return rebuild;
   }
@@ -307,6 +308,7 @@ class ActiveRegion {
     built_at_ = c;
     built_on_ = laser_on;
     steps_ = 0;
+    ++rebuilds_;
   }
   // The step (dt) is taken on the near subset as it stands; the far part's pending time grows by it.
   void stepped(double dt) {
@@ -328,6 +330,7 @@ class ActiveRegion {
   double mean_size() const { return updates_ ? size_sum_ / static_cast<double>(updates_) : 0.0; }
   double mean_far_size() const { return catch_ups_ ? far_sum_ / static_cast<double>(catch_ups_) : 0.0; }
   std::size_t catch_ups() const { return catch_ups_; }
+  std::size_t rebuilds() const { return rebuilds_; }
   template <class Archive>
   void transfer(Archive& a) {
     a.label("active region");
@@ -336,7 +339,7 @@ class ActiveRegion {
     a.list(far_.particles), a.list(far_.links), a.list(far_.baths), a.list(far_.surfaces);
     a.list(mark_), a.list(touched_flag_), a.list(hot_), a.list(touched_);
     a(built_), a(built_on_), a(built_at_.x()), a(built_at_.y()), a(steps_), a(size_sum_), a(updates_);
-    a(pending_), a(far_bound_), a(catch_ups_), a(far_sum_);
+    a(pending_), a(far_bound_), a(catch_ups_), a(far_sum_), a(rebuilds_);
     if constexpr (Archive::reading)
       if (mark_.size() != n || touched_flag_.size() != n) a.fail("its active region belongs to another bed");
   }
@@ -442,7 +445,7 @@ class ActiveRegion {
   const thermal::BedNetwork& bn_;
   const Particles& p_;  // the positions the window is measured on
   double window_, near_reach_, margin_, threshold_;
-  int far_steps_;
+  int rebuild_steps_, far_steps_;
   ColumnGrid grid_;
   thermal::Subset subset_, far_;
   std::vector<std::uint8_t> mark_, touched_flag_, near_flag_, far_flag_;  // the flags: build's scratch
@@ -454,7 +457,7 @@ class ActiveRegion {
   double size_sum_ = 0.0;
   std::size_t updates_ = 0;
   double pending_ = 0.0, far_bound_ = 0.0, far_sum_ = 0.0;
-  std::size_t catch_ups_ = 0;
+  std::size_t catch_ups_ = 0, rebuilds_ = 0;
 };
 
 // States, peaks and bonds. A particle at or above the liquidus is molten; a molten particle below the solidus is
@@ -953,6 +956,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
                    o.active_threshold,
                    o.active_depth > 0.0 ? res.reference_plane - o.active_depth
                                         : -std::numeric_limits<double>::infinity(),
+                   o.active_rebuild_steps,
                    o.scheme == thermal::Scheme::explicit_euler && o.time_step <= 0.0 ? o.active_far_steps : 1);
   std::vector<double> Q(n, 0.0);
   std::vector<std::uint32_t> receivers;
@@ -1046,11 +1050,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   // its particles' states and track peaks.
   auto far_catch_up = [&]() {
     const thermal::Subset& far = active->far();
-    double bound = std::numeric_limits<double>::infinity();
-    for (auto i : far.particles) bound = std::min(bound, solver.particle_time_step(i));
-    const double pending = active->pending();
-    const auto pieces = static_cast<int>(std::ceil(pending / bound * (1.0 - 1e-12)));
-    for (int k = 0; k < std::max(pieces, 1); ++k) solver.step_far(pending / std::max(pieces, 1), far);
+    solver.step_far(active->pending(), far);
     active->caught_up();
     const auto& T_now = solver.temperature();
     const bool recording = tracks.recording();
@@ -1211,6 +1211,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   res.mean_active_particles = active ? active->mean_size() : static_cast<double>(n);
   res.mean_far_particles = active ? active->mean_far_size() : 0.0;
   res.far_catch_ups = active ? active->catch_ups() : 0;
+  res.active_rebuilds = active ? active->rebuilds() : 0;
   if (!res.tracks.empty()) {
     std::vector<double> w, d, l;
     for (const auto& tr : res.tracks) {

@@ -109,6 +109,9 @@ struct ScanOptions {
   // Multirate far field: active particles without a source whose own explicit bound is at least this many steps'
   // are integrated together in catch-up steps (scan.cpp, ActiveRegion); 1: every active particle every step.
   int active_far_steps = 1;
+  // The active region's subsets are rebuilt at least every this many steps (a particle that became hot as an
+  // endpoint of the core's links joins the core then; the beam's moves and switches rebuild them too).
+  int active_rebuild_steps = 10;
   // Cooling (lpbf-cool): the laser stays off; the bed is integrated for `max_time`, or until every particle
   // is at or below `stop_temperature` + `stop_tolerance` when stop_temperature > 0. Implicit steps then grow
   // geometrically while the temperatures change slowly (a long dwell in a few hundred steps).
@@ -196,6 +199,7 @@ struct ScanResult {
   double mean_active_particles = 0.0;  // integrated every step (the near part)
   double mean_far_particles = 0.0;     // in the far part's catch-up steps (multirate), per catch-up
   std::size_t far_catch_ups = 0;
+  std::size_t active_rebuilds = 0;    // of the active region's subsets
   double integration_wall_time = 0.0;  // s, the time loop only
   thermal::Solver::ImplicitWork implicit;  // the implicit steps' passes and CG iterations (cooling)
   std::vector<std::size_t> probe_particles;

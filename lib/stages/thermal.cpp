@@ -154,17 +154,14 @@ double Solver::particle_time_step(std::size_t i) const {
                         : std::numeric_limits<double>::infinity();
 }
 
-void Solver::step_far(double dt, const Subset& part) {
+int Solver::step_far(double dt, const Subset& part) {
   if (!(dt > 0.0)) throw UsageError("thermal step: time step must be positive");
   if (opt_.scheme != Scheme::explicit_euler) throw UsageError("a far-part step is implemented for the explicit scheme only");
-  for (std::uint32_t i : part.particles)
-    if (dt > particle_time_step(i) * (1.0 + 1e-12)) {
-      std::ostringstream m;
-      m << "far-part step " << dt << " s exceeds the explicit stability bound " << particle_time_step(i)
-        << " s of particle " << i;
-      throw UsageError(m.str());
-    }
-  step_explicit(dt, {}, &part);
+  double bound = std::numeric_limits<double>::infinity();
+  for (std::uint32_t i : part.particles) bound = std::min(bound, particle_time_step(i));
+  const int pieces = std::max(1, static_cast<int>(std::ceil(dt / bound * (1.0 - 1e-12))));
+  for (int k = 0; k < pieces; ++k) step_explicit(dt / pieces, {}, &part);
+  return pieces;
 }
 
 void Solver::link_changed(std::size_t l, double old_g) {

@@ -161,10 +161,10 @@ class Solver {
   double table_time_step() const { return stable_dt_; }
   // Particle i's own bound: safety · C_i/Σ_j G_ij (LocalBound's entry with the local bound, else at k_max, c_min).
   double particle_time_step(std::size_t i) const;
-  // An explicit step of dt on `part` alone, without sources and without advancing time(): the catch-up of an
-  // active region's far part (stages/scan.cpp), whose links the steps of the near part left out. Throws
-  // lpbf::UsageError when dt exceeds the bound of a particle of `part`.
-  void step_far(double dt, const Subset& part);
+  // dt on `part` alone, without sources and without advancing time(), in as many equal explicit steps as the
+  // smallest own bound of its particles needs: the catch-up of an active region's far part (stages/scan.cpp), whose
+  // links the steps of the near part left out. Returns the number of steps.
+  int step_far(double dt, const Subset& part);
   // Advances by dt with sources Q (W per particle; empty: none). Throws lpbf::UsageError for an explicit dt
   // above the stability bound, lpbf::Error on divergence. `active` (explicit only) restricts the update.
   void step(double dt, const std::vector<double>& Q, const Subset* active = nullptr);

@@ -199,8 +199,8 @@ TEST(Scan, active_depth_leaves_the_cold_depths_out_and_keeps_the_answer) {
 // The multirate far field (--active-far-steps): with a melt 10x as conductive as the solid (as a melt factor
 // makes it), the melt's particles set the step, and the active particles away from the beam, whose own bound is many
 // such steps, are integrated in catch-up steps. Against the same run without it: the same peak and track within
-// 0.5 %, the ledger closed, fewer particles integrated per step, and every far catch-up within its particles' own
-// bound (Solver::step_far refuses one above it).
+// 0.5 %, the ledger closed, fewer particles integrated per step, the same with the subsets rebuilt 4x less often, and
+// every far catch-up split into steps within its particles' own bound.
 TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step) {
   const double d = 10e-6;
   auto bed = lattice_bed(70, 16, 6, 3, d);
@@ -231,15 +231,32 @@ TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step)
   EXPECT_LT(std::abs(multi.track_median.depth - every.track_median.depth), 0.1 * d);
   EXPECT_NEAR(double(multi.melted), double(every.melted), 0.005 * double(every.melted));
   EXPECT_LT(multi.ledger.relative_error(), 1e-9);
-  // The catch-up step is refused above its particles' own bound.
-  LightEnd chain;
-  auto& solver = chain.solver;
-  const auto& first_two = chain.first_two;
-  const double b = std::min(solver.particle_time_step(0), solver.particle_time_step(1));
-  EXPECT_GT(b, 100.0 * solver.stable_time_step());
-  EXPECT_NO_THROW(solver.step_far(b, first_two));
-  EXPECT_EQ(solver.time(), 0.0) << "a catch-up does not advance the clock";
-  EXPECT_THROW(solver.step_far(1.01 * b, first_two), UsageError);
+  // Rebuilt every 40 steps instead of 10 (the print's setting): fewer rebuilds, the same answer.
+  o.active_rebuild_steps = 40;
+  auto sparse = scan(bed, path, m, o);
+  std::printf("rebuilt every 40 steps: %zu rebuilds against %zu, Tmax %.2f K, width %.2f um, melted %zu\n",
+              sparse.active_rebuilds, multi.active_rebuilds, sparse.max_temperature, sparse.track_median.width * 1e6,
+              sparse.melted);
+  EXPECT_LT(sparse.active_rebuilds * 2, multi.active_rebuilds);
+  EXPECT_LT(std::abs(sparse.max_temperature - every.max_temperature) / every.max_temperature, 5e-3);
+  EXPECT_LT(std::abs(sparse.track_median.width - every.track_median.width), 0.1 * d);
+  EXPECT_LT(std::abs(sparse.track_median.depth - every.track_median.depth), 0.1 * d);
+  EXPECT_NEAR(double(sparse.melted), double(every.melted), 0.005 * double(every.melted));
+  EXPECT_LT(sparse.ledger.relative_error(), 1e-9);
+  // A catch-up is split into steps no longer than its particles' own bound (the light third particle, outside the
+  // part, does not bound it), and does not advance the clock.
+  LightEnd chain, halves;
+  const double b = std::min(chain.solver.particle_time_step(0), chain.solver.particle_time_step(1));
+  EXPECT_GT(b, 100.0 * chain.solver.stable_time_step());
+  EXPECT_EQ(chain.solver.step_far(b, chain.first_two), 1);
+  EXPECT_EQ(chain.solver.step_far(1.5 * b, chain.first_two), 2);
+  EXPECT_EQ(chain.solver.time(), 0.0) << "a catch-up does not advance the clock";
+  EXPECT_EQ(halves.solver.step_far(b, halves.first_two), 1);
+  EXPECT_EQ(halves.solver.step_far(0.75 * b, halves.first_two), 1);
+  EXPECT_EQ(halves.solver.step_far(0.75 * b, halves.first_two), 1);
+  for (int i = 0; i < 2; ++i)
+    EXPECT_NEAR(chain.solver.temperature()[i], halves.solver.temperature()[i], 1e-9)
+        << "1.5 bounds in two steps are the two steps of 0.75";
 }
 
 TEST(Scan, refuses_a_bed_that_is_not_scraped_or_cooled) {
