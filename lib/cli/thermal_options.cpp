@@ -39,6 +39,11 @@ void ThermalOptions::declare(CLI::App& app) {
   app.add_option("--cg-tolerance", cg_tolerance,
                  "Relative residual of each implicit solve (the energy ledger closes to round-off at any value)")
       ->capture_default_str();
+  add_quantity(app, "--solve-temperature-error", solve_temperature_error, units::temperature,
+               "Implicit solves are tightened past --cg-tolerance until their residual moves no temperature by more "
+               "than this");
+  add_quantity(app, "--iteration-tolerance", iteration_tolerance, units::temperature,
+               "Implicit steps repeat their enthalpy linearisation until a pass moves no temperature by more than this");
   app.add_option("--explicit-bound", explicit_bound,
                  "Explicit step bound: table (the largest k and smallest c of the whole property table) | local (each "
                  "particle's own k and c within 300 K of its temperature: longer steps, the same positivity condition)")
@@ -59,6 +64,12 @@ void ThermalOptions::apply(stages::ScanOptions& o) const {
   o.ambient_temperature = ambient_temperature;
   if (!(cg_tolerance > 0.0 && cg_tolerance <= 1e-3)) throw UsageError("--cg-tolerance must lie in (0, 1e-3]");
   o.cg_tolerance = cg_tolerance;
+  if (!(solve_temperature_error > 0.0 && solve_temperature_error <= 1.0))
+    throw UsageError("--solve-temperature-error must lie in (0, 1] K");
+  if (!(iteration_tolerance > 0.0 && iteration_tolerance <= 1.0))
+    throw UsageError("--iteration-tolerance must lie in (0, 1] K");
+  o.solve_temperature_error = solve_temperature_error;
+  o.iteration_tolerance = iteration_tolerance;
   o.local_bound = explicit_bound == "local";
 }
 

@@ -23,6 +23,7 @@ struct ThermalOptions {
   double melt_anisotropy = 0.0;  // 0: the material's calibrated [model] value, else 1
   double recoil_conductivity_factor = 0.0;  // 0: the material's calibrated [model] value, else 1
   double cg_tolerance = 1e-8;
+  double solve_temperature_error = 1e-3, iteration_tolerance = 1e-6;  // K
   std::string explicit_bound = "table";
 
   void declare(CLI::App& app);

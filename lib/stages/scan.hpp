@@ -121,6 +121,8 @@ struct ScanOptions {
   double max_time = 0.0;          // s, the dwell (laser_off)
   double max_step_change = 50.0;  // K: implicit cooling steps shrink when a step changes a temperature by more
   double cg_tolerance = 1e-8;      // relative residual of each implicit solve (thermal::SolverOptions)
+  double solve_temperature_error = 1e-3;  // K: ... tightened until the residual moves no temperature by more
+  double iteration_tolerance = 1e-6;      // K: enthalpy passes until one moves no temperature by more
   bool local_bound = false;        // explicit: each particle's own stability bound (thermal::LocalBound), and ...
   double source_heating_per_step = 50.0;  // K: ... steps beyond the table bound's that heat no particle by more than this
   double step_error = 0.0;        // K: local error bound of an implicit cooling step (0: change-limited only)

@@ -11,6 +11,7 @@
 #include <numbers>
 
 #include "core/error.hpp"
+#include "physics/material.hpp"
 #include "stages/scan.hpp"
 #include "support/scan_fixtures.hpp"
 
@@ -257,6 +258,48 @@ TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step)
   for (int i = 0; i < 2; ++i)
     EXPECT_NEAR(chain.solver.temperature()[i], halves.solver.temperature()[i], 1e-9)
         << "1.5 bounds in two steps are the two steps of 0.75";
+}
+
+// The implicit solve's tolerances (--solve-temperature-error, --iteration-tolerance): a dense block of 16 x 16 x 16
+// cells of 10 µm of 316L (its k(T), c(T) and latent heat) at 1,800 K (molten) on a plate held at 303 K, cooled
+// through solidification to 473 K. The print's settings (0.1 K
+// a solve, 0.01 K between enthalpy passes) against the defaults (1 mK, 1 µK): the bed written within 0.02 K, the
+// time to the target within 1e-4, the ledger closed to round-off either way, and fewer CG iterations.
+TEST(Scan, looser_implicit_tolerances_keep_the_cooled_bed_within_hundredths_of_a_kelvin) {
+  const double d = 10e-6;
+  auto bed = lattice_bed(16, 16, 16, 0, d);
+  bed.stage = "scan";
+  for (auto& T : bed.particles.temperature) T = 1800.0;
+  const ScanMaterial steel316 = scan_material(physics::find_material("316L"));
+  auto cool = [&](double solve_error, double pass_tolerance) {
+    ScanOptions o;
+    o.laser_off = true;
+    o.max_time = 1.0;
+    o.stop_temperature = 473.0;
+    o.evaporation = o.radiation = false;
+    o.faces[4].kind = FaceCondition::Kind::fixed_temperature;
+    o.faces[4].temperature = 303.0;
+    o.max_step_change = 200.0;
+    o.scheme = thermal::Scheme::implicit_euler;
+    o.solve_temperature_error = solve_error;
+    o.iteration_tolerance = pass_tolerance;
+    return scan(bed, dwell_path({0, 0}, 0.0, 1.0), steel316, o);
+  };
+  const auto tight = cool(1e-3, 1e-6), loose = cool(0.1, 0.01);
+  double worst = 0.0;
+  for (std::size_t i = 0; i < tight.bed.particles.size(); ++i)
+    worst = std::max(worst, std::abs(tight.bed.particles.temperature[i] - loose.bed.particles.temperature[i]));
+  std::printf("implicit tolerances: CG iterations %ld -> %ld, passes %ld -> %ld; bed within %.2e K; time to the "
+              "target %.6e / %.6e s\n",
+              static_cast<long>(tight.implicit.cg_iterations), static_cast<long>(loose.implicit.cg_iterations),
+              static_cast<long>(tight.implicit.passes), static_cast<long>(loose.implicit.passes), worst,
+              tight.time_to_stop_temperature, loose.time_to_stop_temperature);
+  ASSERT_TRUE(tight.reached_stop_temperature && loose.reached_stop_temperature);
+  EXPECT_LT(worst, 0.02);
+  EXPECT_LT(std::abs(loose.time_to_stop_temperature / tight.time_to_stop_temperature - 1.0), 1e-4);
+  EXPECT_LT(loose.implicit.cg_iterations, tight.implicit.cg_iterations);
+  EXPECT_LT(tight.ledger.relative_error(), 1e-9);
+  EXPECT_LT(loose.ledger.relative_error(), 1e-9);
 }
 
 TEST(Scan, refuses_a_bed_that_is_not_scraped_or_cooled) {
