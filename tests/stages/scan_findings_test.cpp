@@ -783,16 +783,8 @@ TEST(ScanFindings, cooling_steps_land_on_the_target_and_their_error_bound_conver
   for (auto& T : bed.particles.temperature) T = 1000.0;
   const auto m = constant_material(20.0, 500.0);
   auto cool = [&](double error) {
-    ScanOptions o;
-    o.laser_off = true;
-    o.max_time = 1.0;
-    o.stop_temperature = 473.0;
-    o.evaporation = o.radiation = false;
-    o.faces[4].kind = FaceCondition::Kind::fixed_temperature;
-    o.faces[4].temperature = 303.0;
-    o.max_step_change = 200.0;
+    ScanOptions o = test::cooling_to_473K_on_a_303K_plate();
     o.step_error = error;
-    o.scheme = thermal::Scheme::implicit_euler;
     return scan(bed, dwell_path({0, 0}, 0.0, 1.0), m, o);
   };
   auto hottest = [](const ScanResult& r) {

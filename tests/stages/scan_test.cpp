@@ -56,6 +56,17 @@ struct LightEnd {
   thermal::Subset first_two{{0, 1}, {0}, {}, {}};
 };
 
+// r gives ref's answer: Tmax within tmax (relative), the track's median width and depth within a tenth of the cell d,
+// the melted count within melted (relative), and its own ledger closed to ledger.
+void expect_the_same_pool(const ScanResult& r, const ScanResult& ref, double d, double tmax, double melted,
+                          double ledger) {
+  EXPECT_LT(std::abs(r.max_temperature - ref.max_temperature) / ref.max_temperature, tmax);
+  EXPECT_LT(std::abs(r.track_median.width - ref.track_median.width), 0.1 * d);
+  EXPECT_LT(std::abs(r.track_median.depth - ref.track_median.depth), 0.1 * d);
+  EXPECT_NEAR(double(r.melted), double(ref.melted), melted * double(ref.melted));
+  EXPECT_LT(r.ledger.relative_error(), ledger);
+}
+
 using test::dwell_path;
 using test::line_path;
 
@@ -190,11 +201,7 @@ TEST(Scan, active_depth_leaves_the_cold_depths_out_and_keeps_the_answer) {
               whole.track_median.depth * 1e6, shallow.track_median.depth * 1e6);
   EXPECT_GT(whole.track_median.depth, 1.5 * d) << "the pool reaches below the window's floor";
   EXPECT_LT(shallow.mean_active_particles, 0.9 * whole.mean_active_particles);
-  EXPECT_LT(std::abs(shallow.max_temperature - whole.max_temperature) / whole.max_temperature, 1e-2);
-  EXPECT_LT(std::abs(shallow.track_median.width - whole.track_median.width), 0.1 * d);
-  EXPECT_LT(std::abs(shallow.track_median.depth - whole.track_median.depth), 0.1 * d);
-  EXPECT_NEAR(double(shallow.melted), double(whole.melted), 0.01 * double(whole.melted));
-  EXPECT_LT(shallow.ledger.relative_error(), 1e-6);
+  expect_the_same_pool(shallow, whole, d, 1e-2, 0.01, 1e-6);
 }
 
 // The multirate far field (--active-far-steps): with a melt 10x as conductive as the solid (as a melt factor
@@ -227,11 +234,7 @@ TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step)
   EXPECT_GT(multi.far_catch_ups, 0u);
   EXPECT_LT(multi.far_catch_ups * 2, multi.steps) << "a catch-up covers several steps";
   EXPECT_LT(multi.mean_active_particles, 0.8 * every.mean_active_particles);
-  EXPECT_LT(std::abs(multi.max_temperature - every.max_temperature) / every.max_temperature, 5e-3);
-  EXPECT_LT(std::abs(multi.track_median.width - every.track_median.width), 0.1 * d);
-  EXPECT_LT(std::abs(multi.track_median.depth - every.track_median.depth), 0.1 * d);
-  EXPECT_NEAR(double(multi.melted), double(every.melted), 0.005 * double(every.melted));
-  EXPECT_LT(multi.ledger.relative_error(), 1e-9);
+  expect_the_same_pool(multi, every, d, 5e-3, 0.005, 1e-9);
   // Rebuilt every 40 steps instead of 10 (the print's setting): fewer rebuilds, the same answer.
   o.active_rebuild_steps = 40;
   auto sparse = scan(bed, path, m, o);
@@ -239,11 +242,7 @@ TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step)
               sparse.active_rebuilds, multi.active_rebuilds, sparse.max_temperature, sparse.track_median.width * 1e6,
               sparse.melted);
   EXPECT_LT(sparse.active_rebuilds * 2, multi.active_rebuilds);
-  EXPECT_LT(std::abs(sparse.max_temperature - every.max_temperature) / every.max_temperature, 5e-3);
-  EXPECT_LT(std::abs(sparse.track_median.width - every.track_median.width), 0.1 * d);
-  EXPECT_LT(std::abs(sparse.track_median.depth - every.track_median.depth), 0.1 * d);
-  EXPECT_NEAR(double(sparse.melted), double(every.melted), 0.005 * double(every.melted));
-  EXPECT_LT(sparse.ledger.relative_error(), 1e-9);
+  expect_the_same_pool(sparse, every, d, 5e-3, 0.005, 1e-9);
   // A catch-up is split into steps no longer than its particles' own bound (the light third particle, outside the
   // part, does not bound it), and does not advance the clock.
   LightEnd chain, halves;
@@ -272,15 +271,7 @@ TEST(Scan, looser_implicit_tolerances_keep_the_cooled_bed_within_hundredths_of_a
   for (auto& T : bed.particles.temperature) T = 1800.0;
   const ScanMaterial steel316 = scan_material(physics::find_material("316L"));
   auto cool = [&](double solve_error, double pass_tolerance) {
-    ScanOptions o;
-    o.laser_off = true;
-    o.max_time = 1.0;
-    o.stop_temperature = 473.0;
-    o.evaporation = o.radiation = false;
-    o.faces[4].kind = FaceCondition::Kind::fixed_temperature;
-    o.faces[4].temperature = 303.0;
-    o.max_step_change = 200.0;
-    o.scheme = thermal::Scheme::implicit_euler;
+    ScanOptions o = test::cooling_to_473K_on_a_303K_plate();
     o.solve_temperature_error = solve_error;
     o.iteration_tolerance = pass_tolerance;
     return scan(bed, dwell_path({0, 0}, 0.0, 1.0), steel316, o);

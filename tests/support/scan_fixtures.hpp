@@ -6,6 +6,7 @@
 
 #include "io/scan_path.hpp"
 #include "io/stage_file.hpp"
+#include "stages/scan.hpp"
 
 namespace lpbf::test {
 
@@ -76,6 +77,21 @@ inline io::LaserPath dwell_path(io::Vec2 a, double P, double duration) {
   m.duration = duration;
   l.moves.push_back(m);
   return one_layer(l);
+}
+
+// Options of an implicit cooling, laser off, until the hottest particle is at 473 K (within 1 s), the bed's bottom
+// face held at 303 K, no radiation or evaporation, steps grown while no temperature moves more than 200 K a step.
+inline stages::ScanOptions cooling_to_473K_on_a_303K_plate() {
+  stages::ScanOptions o;
+  o.laser_off = true;
+  o.max_time = 1.0;
+  o.stop_temperature = 473.0;
+  o.evaporation = o.radiation = false;
+  o.faces[4].kind = stages::FaceCondition::Kind::fixed_temperature;
+  o.faces[4].temperature = 303.0;
+  o.max_step_change = 200.0;
+  o.scheme = thermal::Scheme::implicit_euler;
+  return o;
 }
 
 }  // namespace lpbf::test
