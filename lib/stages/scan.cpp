@@ -145,6 +145,14 @@ void check_bed(const io::StageFile& bed, const ScanOptions& o) {
   if (bed.particles.size() == 0) throw Error("the bed has no particles");
   bed.particles.validate();
   if (!(o.spot_radius > 0.0)) throw UsageError("--spot-radius must be positive (" + fmt(o.spot_radius) + ")");
+  if (o.active_far_steps < 1 || o.active_rebuild_steps < 1)
+    throw UsageError("--active-far-steps and --active-rebuild-steps must be at least 1");
+  if (o.active_far_steps > 1 && !o.active_region)
+    throw UsageError("--active-far-steps " + std::to_string(o.active_far_steps) +
+                     " integrates the active region's far part: it needs --active-region");
+  if (o.active_far_steps > 1 && o.scheme != thermal::Scheme::explicit_euler)
+    throw UsageError("--active-far-steps " + std::to_string(o.active_far_steps) +
+                     " is a multirate explicit scheme: it needs --scheme explicit");
 }
 
 void check_path_inside(const std::vector<Segment>& segs, const Vec3& blo, const Vec3& bhi, int layer) {
@@ -958,8 +966,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
                    o.active_threshold,
                    o.active_depth > 0.0 ? res.reference_plane - o.active_depth
                                         : -std::numeric_limits<double>::infinity(),
-                   o.active_rebuild_steps,
-                   o.scheme == thermal::Scheme::explicit_euler && o.time_step <= 0.0 ? o.active_far_steps : 1);
+                   o.active_rebuild_steps, o.active_far_steps);
   std::vector<double> Q(n, 0.0);
   std::vector<std::uint32_t> receivers;
   std::vector<std::uint8_t> pool_mark(n, 0);
