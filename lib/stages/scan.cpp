@@ -1055,19 +1055,22 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     all_indices.resize(n);
     for (std::size_t i = 0; i < n; ++i) all_indices[i] = static_cast<std::uint32_t>(i);
   }
-  // The far part of the active region over its pending time (in pieces no longer than its particles' bound), then
-  // its particles' states and track peaks.
-  auto far_catch_up = [&]() {
-    const thermal::Subset& far = active->far();
-    solver.step_far(active->pending(), far);
-    active->caught_up();
+  // States, bonds and track peaks of the particles a step just updated.
+  auto check_updated = [&](const std::vector<std::uint32_t>& updated) {
     const auto& T_now = solver.temperature();
     const bool recording = tracks.recording();
-    for (auto i : far.particles) {
+    for (auto i : updated) {
       consolidation.update(i, T_now[i]);
       if (recording) tracks.record(i, T_now[i]);
     }
     consolidation.finish_step();
+  };
+  // The far part of the active region over its pending time (in pieces no longer than its particles' bound), then
+  // its particles' states and track peaks.
+  auto far_catch_up = [&]() {
+    solver.step_far(active->pending(), active->far());
+    active->caught_up();
+    check_updated(active->far().particles);
   };
   // Checkpoint and resume: the loop's whole state between two steps (each part's own transfer); what is not in it
   // is made again from the same inputs, as above.
@@ -1172,14 +1175,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
       }
 
     // States, bonds, track peaks.
-    const auto& updated = active ? active->subset().particles : all_indices;
-    const auto& T_now = solver.temperature();
-    const bool recording = tracks.recording();
-    for (auto i : updated) {
-      consolidation.update(i, T_now[i]);
-      if (recording) tracks.record(i, T_now[i]);
-    }
-    consolidation.finish_step();
+    check_updated(active ? active->subset().particles : all_indices);
     // The far part before its pending time would pass its bound at the next step of this length.
     if (active && active->pending() > 0.0 && active->pending() + dt > active->far_bound()) far_catch_up();
 
