@@ -483,173 +483,206 @@ void transfer_increments(Archive& a, mechanics::State& st, mechanics::Increments
   a(res.yielding_springs);
 }
 
-StressResult stress(const io::StageFile& bed, const io::StageFile* previous, const StressOptions& o) {
-  const auto t_start = std::chrono::steady_clock::now();
-  const physics::Material& m = o.material;
-  if (!(m.youngs_modulus > 0.0) || !(m.thermal_expansion > 0.0))
-    throw Error("material " + m.name + ": the stress stage needs its Young's modulus and thermal expansion");
-  if (previous && previous->stage != "stress")
-    throw UsageError("the previous state must be a stress file, got a '" + previous->stage + "' file");
+namespace {
+
+// Step 1: the body's particles on the bed, their median diameter and cell volumes.
+struct BodyParticles {
+  Pick pk;
+  std::vector<Vec3> x;          // position of each body particle
+  std::vector<double> diam;     // diameters of the powder-born ones (all, where there are none): the calibration's
+  double d50 = 0.0;
+  std::vector<double> volume;   // m^3, cell volume
+};
+
+BodyParticles body_particles(const io::StageFile& bed, const physics::Material& m, double margin, StressResult& res) {
   const Particles& p = bed.particles;
-  StressResult res;
-  Pick pk = pick_body(bed, o.substrate_margin);
-  res.dropped_particles = keep_rigid(pk);
-  const std::size_t nb = pk.index.size();
-  std::vector<Vec3> x(nb);
-  std::vector<double> diam;
+  BodyParticles bp;
+  bp.pk = pick_body(bed, margin);
+  res.dropped_particles = keep_rigid(bp.pk);
+  const auto& index = bp.pk.index;
+  const std::size_t nb = index.size();
+  bp.x.resize(nb);
   for (std::size_t b = 0; b < nb; ++b) {
-    x[b] = p.position[pk.index[b]];
-    if (p.state[pk.index[b]] != State::substrate) diam.push_back(2.0 * p.radius[pk.index[b]]);
+    bp.x[b] = p.position[index[b]];
+    if (p.state[index[b]] != State::substrate) bp.diam.push_back(2.0 * p.radius[index[b]]);
   }
-  if (diam.empty())
-    for (std::size_t b = 0; b < nb; ++b) diam.push_back(2.0 * p.radius[pk.index[b]]);
-  std::vector<double> sorted(diam);
+  if (bp.diam.empty())
+    for (std::size_t b = 0; b < nb; ++b) bp.diam.push_back(2.0 * p.radius[index[b]]);
+  std::vector<double> sorted(bp.diam);
   std::sort(sorted.begin(), sorted.end());
-  const double d50 = sorted[sorted.size() / 2];
-
-  // Cell volumes.
-  res.cell_packing = cell_packing(bed, pk, d50);
+  bp.d50 = sorted[sorted.size() / 2];
+  res.cell_packing = cell_packing(bed, bp.pk, bp.d50);
   const double rho = m.density_solid(293.0);
-  std::vector<double> volume(nb);
+  bp.volume.resize(nb);
   for (std::size_t b = 0; b < nb; ++b) {
-    const auto i = pk.index[b];
-    volume[b] = p.state[i] == State::substrate && p.mass[i] > 0.0 ? p.mass[i] / rho
-                                                                 : sphere_volume(p.radius[i]) / res.cell_packing;
+    const auto i = index[b];
+    bp.volume[b] = p.state[i] == State::substrate && p.mass[i] > 0.0 ? p.mass[i] / rho
+                                                                     : sphere_volume(p.radius[i]) / res.cell_packing;
   }
+  return bp;
+}
 
-  // Calibration: given, the previous layer's, or made (cached) on a block of this powder.
+// Step 2: the calibration (given, the previous layer's, or made on a block of this powder, cached), and the spring
+// body with it; the plate's lattice is not the powder's packing the calibration saw, so its springs are scaled to
+// give the lattice the material's E along z (the direction the part loads it).
+mechanics::Body spring_body(const io::StageFile& bed, const io::StageFile* previous, const StressOptions& o,
+                            const BodyParticles& bp, mechanics::ModelParameters& mp, StressResult& res) {
+  const physics::Material& m = o.material;
   if (o.calibration) {
     res.calibration = *o.calibration;
   } else if (previous && !previous->mechanics.empty()) {
     res.calibration = calibration_from_json(previous->mechanics, "the previous stress file");
   } else {
     bool cached = false;
-    res.calibration = calibrate_for_powder(diam, m, o.calibration_seed, o.cache_dir, &cached);
+    res.calibration = calibrate_for_powder(bp.diam, m, o.calibration_seed, o.cache_dir, &cached);
     res.calibrated_here = !cached;
   }
-  mechanics::ModelParameters mp = res.calibration.parameters;
+  mp = res.calibration.parameters;
   mp.youngs_modulus = m.youngs_modulus;
-  const PeriodicBox box = periodic_box(bed.box);
-  mechanics::Body body = mechanics::build_body(x, volume, box, pk.bonds, mp);
-  // The plate's lattice is not the powder's packing the calibration saw: its springs are scaled so the lattice has
-  // the material's E along z (the direction the part loads it).
-  {
-    std::vector<std::uint8_t> lattice(nb, 0);
-    for (std::size_t b = 0; b < nb; ++b) lattice[b] = p.state[pk.index[b]] == State::substrate;
-    res.substrate_spring_factor = mechanics::scale_lattice_to_modulus(body, lattice, m.youngs_modulus);
-  }
+  mechanics::Body body = mechanics::build_body(bp.x, bp.volume, periodic_box(bed.box), bp.pk.bonds, mp);
+  std::vector<std::uint8_t> lattice(bp.x.size(), 0);
+  for (std::size_t b = 0; b < lattice.size(); ++b) lattice[b] = bed.particles.state[bp.pk.index[b]] == State::substrate;
+  res.substrate_spring_factor = mechanics::scale_lattice_to_modulus(body, lattice, m.youngs_modulus);
   res.springs = body.springs.size();
-  res.bonds = pk.bonds.size();
-  if (o.progress) o.progress(0.05);
+  res.bonds = bp.pk.bonds.size();
+  return body;
+}
 
-  // The previous layer's state, by particle id.
-  std::unordered_map<std::int64_t, std::uint32_t> prev_of;
-  const io::PointArray *prev_ref = nullptr, *prev_u = nullptr, *prev_v = nullptr, *prev_in = nullptr;
-  if (previous) {
+// The previous layer's stress file, by particle id: what each of its body particles carries on.
+struct Carried {
+  std::unordered_map<std::int64_t, std::uint32_t> of;  // previous-file index of each id still in its body
+  const io::PointArray *reference = nullptr, *u = nullptr, *volumetric = nullptr;
+  std::unordered_map<std::uint64_t, std::size_t> spring;  // previous spring index by its ids' pair key
+
+  explicit Carried(const io::StageFile* previous) {
+    if (!previous) return;
     auto get = [&](const char* name, std::size_t cols) -> const io::PointArray* {
       const auto it = previous->point_data.find(name);
       if (it == previous->point_data.end() || it->second.columns != cols)
         throw Error(std::string("the previous stress file has no '") + name + "' array");
       return &it->second;
     };
-    prev_ref = get("reference_temperature", 1);
-    prev_u = get("displacement", 3);
-    prev_v = get("volumetric_strain", 1);
-    prev_in = get("in_body", 1);
+    reference = get("reference_temperature", 1);
+    u = get("displacement", 3);
+    volumetric = get("volumetric_strain", 1);
+    const io::PointArray* in = get("in_body", 1);
     for (std::size_t i = 0; i < previous->particles.size(); ++i)
-      if (prev_in->values[i] > 0.5) prev_of[previous->particles.id[i]] = static_cast<std::uint32_t>(i);
+      if (in->values[i] > 0.5) of[previous->particles.id[i]] = static_cast<std::uint32_t>(i);
+    for (std::size_t s = 0; s < previous->springs.pairs.size(); ++s)
+      spring[pair_key(previous->springs.pairs[s][0], previous->springs.pairs[s][1])] = s;
   }
-  std::optional<double> substrate_ref = o.substrate_reference;
-  if (!substrate_ref && prev_ref)
-    for (const auto& [id, i] : prev_of)
-      if (previous->particles.state[i] == State::substrate && previous->particles.peak_temperature[i] < m.solidus) {
-        substrate_ref = prev_ref->values[i];
-        break;
-      }
-  if (!substrate_ref) {
-    double tmin = 1e300;
-    for (auto i : pk.index)
-      if (p.state[i] == State::substrate) tmin = std::min(tmin, p.temperature[i]);
-    substrate_ref = tmin < 1e300 ? tmin : 293.0;
-  }
-  const double alpha = m.thermal_expansion;
-  std::vector<double> T_ref(nb), T_birth(nb), T_now(nb), v_prev(nb, 0.0);
-  mechanics::State st;
+};
+
+// The plate's stress-free temperature: given, the previous layer's, or its coldest particle (293 K without one).
+double substrate_reference(const io::StageFile& bed, const io::StageFile* previous, const Carried& carried,
+                           const BodyParticles& bp, const StressOptions& o) {
+  if (o.substrate_reference) return *o.substrate_reference;
+  if (carried.reference)
+    for (const auto& [id, i] : carried.of)
+      if (previous->particles.state[i] == State::substrate &&
+          previous->particles.peak_temperature[i] < o.material.solidus)
+        return carried.reference->values[i];
+  double tmin = 1e300;
+  for (auto i : bp.pk.index)
+    if (bed.particles.state[i] == State::substrate) tmin = std::min(tmin, bed.particles.temperature[i]);
+  return tmin < 1e300 ? tmin : 293.0;
+}
+
+// Step 3: the state at birth. Carried particles and springs keep the previous layer's state; what is new is born
+// stress-free where it joined the part: at its bonds' solidification temperature (capped at the relaxation
+// temperature), the plate's never-melted particles at its reference.
+struct Birth {
+  std::vector<double> T_ref, T_birth, T_now;  // K: stress-free, at birth (the previous layer's), now
+  std::vector<double> eps_birth, eps_now;     // thermal strains at birth and now
+};
+
+Birth state_at_birth(const io::StageFile& bed, const io::StageFile* previous, const StressOptions& o,
+                     const BodyParticles& bp, const mechanics::Body& body, mechanics::State& st, StressResult& res) {
+  const Particles& p = bed.particles;
+  const physics::Material& m = o.material;
+  const std::size_t nb = bp.pk.index.size();
+  const Carried carried(previous);
+  const double plate_ref = substrate_reference(bed, previous, carried, bp, o);
+  Birth b;
+  b.T_ref.resize(nb), b.T_birth.resize(nb), b.T_now.resize(nb);
+  std::vector<double> v_prev(nb, 0.0);
   st.reset(body);
-  for (std::size_t b = 0; b < nb; ++b) {
-    const auto i = pk.index[b];
-    T_now[b] = o.temperature ? *o.temperature : p.temperature[i];
-    const auto it = prev_of.find(p.id[i]);
-    if (it != prev_of.end()) {
+  for (std::size_t k = 0; k < nb; ++k) {
+    const auto i = bp.pk.index[k];
+    b.T_now[k] = o.temperature ? *o.temperature : p.temperature[i];
+    const auto it = carried.of.find(p.id[i]);
+    if (it != carried.of.end()) {
       const auto q = it->second;
-      T_ref[b] = prev_ref->values[q];
-      T_birth[b] = previous->particles.temperature[q];
-      st.u[b] = Vec3(prev_u->values[3 * q], prev_u->values[3 * q + 1], prev_u->values[3 * q + 2]);
-      v_prev[b] = prev_v->values[q];
+      b.T_ref[k] = carried.reference->values[q];
+      b.T_birth[k] = previous->particles.temperature[q];
+      st.u[k] = Vec3(carried.u->values[3 * q], carried.u->values[3 * q + 1], carried.u->values[3 * q + 2]);
+      v_prev[k] = carried.volumetric->values[q];
     } else {
       ++res.born_particles;
       const bool never_melted = p.peak_temperature[i] < m.solidus;
       if (p.state[i] == State::substrate && never_melted)
-        T_ref[b] = *substrate_ref;
-      else if (pk.bond_temperature[b] > 0.0)
-        T_ref[b] = std::min(pk.bond_temperature[b], m.relaxation_temperature);
+        b.T_ref[k] = plate_ref;
+      else if (bp.pk.bond_temperature[k] > 0.0)
+        b.T_ref[k] = std::min(bp.pk.bond_temperature[k], m.relaxation_temperature);
       else
-        T_ref[b] = never_melted ? *substrate_ref : m.relaxation_temperature;
-      T_birth[b] = T_ref[b];
+        b.T_ref[k] = never_melted ? plate_ref : m.relaxation_temperature;
+      b.T_birth[k] = b.T_ref[k];
     }
   }
-  std::vector<double> eps_birth(nb), eps_now(nb);
-  for (std::size_t b = 0; b < nb; ++b) {
-    eps_birth[b] = alpha * (T_birth[b] - T_ref[b]);
-    eps_now[b] = alpha * (T_now[b] - T_ref[b]);
+  const double alpha = m.thermal_expansion;
+  b.eps_birth.resize(nb), b.eps_now.resize(nb);
+  for (std::size_t k = 0; k < nb; ++k) {
+    b.eps_birth[k] = alpha * (b.T_birth[k] - b.T_ref[k]);
+    b.eps_now[k] = alpha * (b.T_now[k] - b.T_ref[k]);
   }
   // Springs: carried, or born with no elastic elongation in the state at birth.
-  std::unordered_map<std::uint64_t, std::size_t> prev_spring;
-  if (previous)
-    for (std::size_t s = 0; s < previous->springs.pairs.size(); ++s)
-      prev_spring[pair_key(previous->springs.pairs[s][0], previous->springs.pairs[s][1])] = s;
   for (std::size_t s = 0; s < body.springs.size(); ++s) {
     const auto& sp = body.springs[s];
-    const auto it = prev_spring.find(pair_key(p.id[pk.index[sp.i]], p.id[pk.index[sp.j]]));
-    if (it != prev_spring.end()) {
+    const auto it = carried.spring.find(pair_key(p.id[bp.pk.index[sp.i]], p.id[bp.pk.index[sp.j]]));
+    if (it != carried.spring.end()) {
       st.spring_offset[s] = previous->springs.offset[it->second];
       st.spring_plastic[s] = previous->springs.plastic[it->second];
     } else {
       ++res.born_springs;
-      st.spring_offset[s] = mechanics::spring_elongation(body, st, eps_birth, s);
+      st.spring_offset[s] = mechanics::spring_elongation(body, st, b.eps_birth, s);
     }
   }
   // Volumetric term: the elastic volumetric strain at birth is the previous layer's (0 for new particles).
-  for (std::size_t b = 0; b < nb; ++b)
-    st.volumetric_offset[b] = mechanics::volumetric_strain(body, st, eps_birth, b) - v_prev[b];
+  for (std::size_t k = 0; k < nb; ++k)
+    st.volumetric_offset[k] = mechanics::volumetric_strain(body, st, b.eps_birth, k) - v_prev[k];
+  return b;
+}
 
-  // Supports.
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// One equilibrium's figures into the result; throws when it did not converge.
+void record_solve(const mechanics::SolveReport& rep, StressResult& res) {
+  res.iterations += rep.iterations;
+  res.residual_evaluations += rep.residual_evaluations;
+  res.line_search_evaluations += rep.line_search_evaluations;
+  res.preconditioner = rep.preconditioner;
+  res.residual = rep.residual;
+  res.yielding_springs = rep.yielding;
+  if (!rep.converged)
+    throw Error("the stress equilibrium did not converge (relative residual " + std::to_string(rep.residual) + ")");
+}
+
+// Step 4: the thermal load from the state at birth to now, in increments of at most max_increment (plasticity),
+// each an equilibrium on the supports (clamped bottom or free); resumable between two increments.
+void load_thermal_strain(const StressOptions& o, const BodyParticles& bp, const mechanics::Body& body, const Birth& b,
+                         const mechanics::SolveOptions& so, mechanics::State& st, StressResult& res) {
+  const std::size_t nb = bp.x.size();
   mechanics::Load load;
-  res.clamped_particles =
-      place_supports(x, pk.piece, pk.pieces, o.clamp == Clamp::bottom, 0.5 * d50, load, &res.floating_pieces);
+  res.clamped_particles = place_supports(bp.x, bp.pk.piece, bp.pk.pieces, o.clamp == Clamp::bottom, 0.5 * bp.d50,
+                                         load, &res.floating_pieces);
   load.prescribed = st.u;
-
-  // The thermal load in increments from the state at birth.
-  const bool plastic = o.plasticity && !m.yield_table.empty();
-  mechanics::SolveOptions so;
-  so.tolerance = o.tolerance;
-  if (plastic) so.yield_stress = [&m](double T) { return m.yield_stress(T); };
   double dT = 0.0;
-  for (std::size_t b = 0; b < nb; ++b) dT = std::max(dT, std::abs(T_now[b] - T_birth[b]));
-  res.increments = plastic ? std::max(1, static_cast<int>(std::ceil(dT / o.max_increment))) : 1;
+  for (std::size_t k = 0; k < nb; ++k) dT = std::max(dT, std::abs(b.T_now[k] - b.T_birth[k]));
+  res.increments = so.yield_stress ? std::max(1, static_cast<int>(std::ceil(dT / o.max_increment))) : 1;
   load.thermal_strain.resize(nb);
   load.temperature.resize(nb);
-  auto record = [&](const mechanics::SolveReport& rep) {
-    res.iterations += rep.iterations;
-    res.residual_evaluations += rep.residual_evaluations;
-    res.line_search_evaluations += rep.line_search_evaluations;
-    res.preconditioner = rep.preconditioner;
-    res.residual = rep.residual;
-    res.yielding_springs = rep.yielding;
-    if (!rep.converged)
-      throw Error("the stress equilibrium did not converge (relative residual " + std::to_string(rep.residual) + ")");
-  };
-  // Resumed: the state an interrupted run left between two increments (the same inputs rebuilt everything above).
+  // Resumed: the state an interrupted run left between two increments (the same inputs rebuilt everything else).
   mechanics::IncrementsDone done;
   if (!o.checkpoint.resume.empty()) {
     const int increments = res.increments;
@@ -671,10 +704,6 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
     transfer_increments(w, st, copy, res);
     o.checkpoint.save(w.take(), "load increment " + std::to_string(at.next) + " of " + std::to_string(res.increments));
   };
-  using Clock = std::chrono::steady_clock;
-  const auto seconds_since = [](Clock::time_point t0) {
-    return std::chrono::duration<double>(Clock::now() - t0).count();
-  };
   auto t_phase = Clock::now();
   const mechanics::Equilibrium equilibrium(body, load.fixed);
   res.factorisation_time += seconds_since(t_phase);
@@ -683,117 +712,127 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
       equilibrium, st, load, so, res.increments,
       [&](int k, mechanics::Load& l) {
         const double lam = static_cast<double>(k) / res.increments;
-        for (std::size_t b = 0; b < nb; ++b) {
-          l.thermal_strain[b] = eps_birth[b] + lam * (eps_now[b] - eps_birth[b]);
-          l.temperature[b] = T_birth[b] + lam * (T_now[b] - T_birth[b]);
+        for (std::size_t i = 0; i < nb; ++i) {
+          l.thermal_strain[i] = b.eps_birth[i] + lam * (b.eps_now[i] - b.eps_birth[i]);
+          l.temperature[i] = b.T_birth[i] + lam * (b.T_now[i] - b.T_birth[i]);
         }
       },
       [&](int k, const mechanics::SolveReport& rep) {
-        record(rep);
+        record_solve(rep, res);
         if (o.progress) o.progress(0.05 + 0.85 * k / res.increments);
       },
       &done, save);
   res.solve_time += seconds_since(t_phase);
+}
 
-  // Release: the part without the substrate, free, from the clamped state.
-  std::vector<std::uint32_t> out_body(nb);  // body index of each output body particle
-  std::iota(out_body.begin(), out_body.end(), 0u);
-  mechanics::Body* final_body = &body;
-  mechanics::State* final_state = &st;
-  std::vector<double> final_eps = eps_now;
-  mechanics::Body part_body;
-  mechanics::State part_state;
-  if (o.release) {
-    std::vector<std::int64_t> part_of(nb, -1);
-    std::vector<std::uint32_t> keep;
-    for (std::size_t b = 0; b < nb; ++b)
-      if (p.state[pk.index[b]] != State::substrate) {
-        part_of[b] = static_cast<std::int64_t>(keep.size());
-        keep.push_back(static_cast<std::uint32_t>(b));
-      }
-    if (keep.size() < 3) throw Error("--release: the bed holds no part above the substrate");
-    {
-      // What only the plate held (chain ends, pieces too small once it is cut away) is loose: dropped as
-      // keep_rigid drops it from the body, so it cannot swing freely in the released part.
-      std::vector<std::array<std::uint32_t, 2>> bonds_of_part;
-      for (const auto& bd : pk.bonds)
-        if (part_of[bd[0]] >= 0 && part_of[bd[1]] >= 0)
-          bonds_of_part.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
-      const auto held = rigid_pieces(keep.size(), bonds_of_part, nullptr);
-      std::vector<std::uint32_t> rigid;
-      std::fill(part_of.begin(), part_of.end(), -1);
-      for (std::size_t k = 0; k < keep.size(); ++k)
-        if (held[k] >= 0) {
-          part_of[keep[k]] = static_cast<std::int64_t>(rigid.size());
-          rigid.push_back(keep[k]);
-        }
-      res.dropped_at_release = keep.size() - rigid.size();
-      keep = std::move(rigid);
-      if (keep.size() < 3) throw Error("--release: no rigid piece of the part is left without the plate");
+// Step 5 (--release): the part without the substrate, free, from the clamped state.
+struct Released {
+  std::vector<std::uint32_t> keep;  // body index of each part particle
+  mechanics::Body body;
+  mechanics::State state;
+  std::vector<double> eps;          // thermal strain now
+};
+
+Released release_part(const io::StageFile& bed, const BodyParticles& bp, const mechanics::ModelParameters& mp,
+                      const mechanics::Body& body, const mechanics::State& st, const Birth& b,
+                      const mechanics::SolveOptions& so, StressResult& res) {
+  const Particles& p = bed.particles;
+  const auto& pk = bp.pk;
+  const std::size_t nb = pk.index.size();
+  Released rel;
+  std::vector<std::int64_t> part_of(nb, -1);
+  std::vector<std::uint32_t>& keep = rel.keep;
+  for (std::size_t k = 0; k < nb; ++k)
+    if (p.state[pk.index[k]] != State::substrate) {
+      part_of[k] = static_cast<std::int64_t>(keep.size());
+      keep.push_back(static_cast<std::uint32_t>(k));
     }
-    std::vector<Vec3> xp;
-    std::vector<double> vp, ep(keep.size());
-    for (std::size_t k = 0; k < keep.size(); ++k) {
-      xp.push_back(x[keep[k]]);
-      vp.push_back(volume[keep[k]]);
-      ep[k] = eps_now[keep[k]];
-    }
-    std::vector<std::array<std::uint32_t, 2>> bp;
+  if (keep.size() < 3) throw Error("--release: the bed holds no part above the substrate");
+  {
+    // What only the plate held (chain ends, pieces too small once it is cut away) is loose: dropped as
+    // keep_rigid drops it from the body, so it cannot swing freely in the released part.
+    std::vector<std::array<std::uint32_t, 2>> bonds_of_part;
     for (const auto& bd : pk.bonds)
       if (part_of[bd[0]] >= 0 && part_of[bd[1]] >= 0)
-        bp.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
-    part_body = mechanics::build_body(xp, vp, box, bp, mp);
-    part_state.reset(part_body);
-    for (std::size_t k = 0; k < keep.size(); ++k) part_state.u[k] = st.u[keep[k]];
-    std::unordered_map<std::uint64_t, std::size_t> clamped_spring;
-    for (std::size_t s = 0; s < body.springs.size(); ++s)
-      clamped_spring[pair_key(body.springs[s].i, body.springs[s].j)] = s;
-    for (std::size_t s = 0; s < part_body.springs.size(); ++s) {
-      const auto& sp = part_body.springs[s];
-      const auto it = clamped_spring.find(pair_key(keep[sp.i], keep[sp.j]));
-      if (it != clamped_spring.end()) {
-        part_state.spring_offset[s] = st.spring_offset[it->second];
-        part_state.spring_plastic[s] = st.spring_plastic[it->second];
-      } else {  // a spring that joined two part particles through the substrate: gone with it
-        part_state.spring_offset[s] = mechanics::spring_elongation(part_body, part_state, ep, s);
+        bonds_of_part.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
+    const auto held = rigid_pieces(keep.size(), bonds_of_part, nullptr);
+    std::vector<std::uint32_t> rigid;
+    std::fill(part_of.begin(), part_of.end(), -1);
+    for (std::size_t k = 0; k < keep.size(); ++k)
+      if (held[k] >= 0) {
+        part_of[keep[k]] = static_cast<std::int64_t>(rigid.size());
+        rigid.push_back(keep[k]);
       }
-    }
-    for (std::size_t k = 0; k < keep.size(); ++k) {
-      const double v_clamped = mechanics::volumetric_strain(body, st, eps_now, keep[k]);
-      part_state.volumetric_offset[k] = mechanics::volumetric_strain(part_body, part_state, ep, k) - v_clamped;
-    }
-    mechanics::Load pl;
-    {
-      std::vector<std::size_t> sizes;
-      const auto piece = mechanics::pieces(keep.size(), bp, std::vector<std::uint8_t>(keep.size(), 1), &sizes);
-      std::size_t floating = 0;
-      place_supports(xp, piece, static_cast<std::int32_t>(sizes.size()), false, 0.0, pl, &floating);
-    }
-    pl.prescribed = part_state.u;
-    pl.thermal_strain = ep;
-    pl.temperature.resize(keep.size());
-    for (std::size_t k = 0; k < keep.size(); ++k) pl.temperature[k] = T_now[keep[k]];
-    const auto before = part_state.u;
-    t_phase = Clock::now();
-    const mechanics::Equilibrium released(part_body, pl.fixed);
-    res.factorisation_time += seconds_since(t_phase);
-    t_phase = Clock::now();
-    record(released.solve(part_state, pl, so));
-    res.solve_time += seconds_since(t_phase);
-    std::vector<Vec3> du(keep.size());
-    for (std::size_t k = 0; k < keep.size(); ++k) du[k] = part_state.u[k] - before[k];
-    const auto dist = mechanics::distortion(xp, du);
-    res.distortion_after_release = dist.max;
-    res.rms_distortion_after_release = dist.rms;
-    out_body = keep;
-    final_body = &part_body;
-    final_state = &part_state;
-    final_eps = ep;
+    res.dropped_at_release = keep.size() - rigid.size();
+    keep = std::move(rigid);
+    if (keep.size() < 3) throw Error("--release: no rigid piece of the part is left without the plate");
   }
-  if (o.progress) o.progress(0.95);
+  std::vector<Vec3> xp;
+  std::vector<double> vp;
+  rel.eps.resize(keep.size());
+  for (std::size_t k = 0; k < keep.size(); ++k) {
+    xp.push_back(bp.x[keep[k]]);
+    vp.push_back(bp.volume[keep[k]]);
+    rel.eps[k] = b.eps_now[keep[k]];
+  }
+  std::vector<std::array<std::uint32_t, 2>> bonds;
+  for (const auto& bd : pk.bonds)
+    if (part_of[bd[0]] >= 0 && part_of[bd[1]] >= 0)
+      bonds.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
+  rel.body = mechanics::build_body(xp, vp, periodic_box(bed.box), bonds, mp);
+  rel.state.reset(rel.body);
+  for (std::size_t k = 0; k < keep.size(); ++k) rel.state.u[k] = st.u[keep[k]];
+  std::unordered_map<std::uint64_t, std::size_t> clamped_spring;
+  for (std::size_t s = 0; s < body.springs.size(); ++s) clamped_spring[pair_key(body.springs[s].i, body.springs[s].j)] = s;
+  for (std::size_t s = 0; s < rel.body.springs.size(); ++s) {
+    const auto& sp = rel.body.springs[s];
+    const auto it = clamped_spring.find(pair_key(keep[sp.i], keep[sp.j]));
+    if (it != clamped_spring.end()) {
+      rel.state.spring_offset[s] = st.spring_offset[it->second];
+      rel.state.spring_plastic[s] = st.spring_plastic[it->second];
+    } else {  // a spring that joined two part particles through the substrate: gone with it
+      rel.state.spring_offset[s] = mechanics::spring_elongation(rel.body, rel.state, rel.eps, s);
+    }
+  }
+  for (std::size_t k = 0; k < keep.size(); ++k) {
+    const double v_clamped = mechanics::volumetric_strain(body, st, b.eps_now, keep[k]);
+    rel.state.volumetric_offset[k] = mechanics::volumetric_strain(rel.body, rel.state, rel.eps, k) - v_clamped;
+  }
+  mechanics::Load pl;
+  {
+    std::vector<std::size_t> sizes;
+    const auto piece = mechanics::pieces(keep.size(), bonds, std::vector<std::uint8_t>(keep.size(), 1), &sizes);
+    std::size_t floating = 0;
+    place_supports(xp, piece, static_cast<std::int32_t>(sizes.size()), false, 0.0, pl, &floating);
+  }
+  pl.prescribed = rel.state.u;
+  pl.thermal_strain = rel.eps;
+  pl.temperature.resize(keep.size());
+  for (std::size_t k = 0; k < keep.size(); ++k) pl.temperature[k] = b.T_now[keep[k]];
+  const auto before = rel.state.u;
+  auto t_phase = Clock::now();
+  const mechanics::Equilibrium released(rel.body, pl.fixed);
+  res.factorisation_time += seconds_since(t_phase);
+  t_phase = Clock::now();
+  record_solve(released.solve(rel.state, pl, so), res);
+  res.solve_time += seconds_since(t_phase);
+  std::vector<Vec3> du(keep.size());
+  for (std::size_t k = 0; k < keep.size(); ++k) du[k] = rel.state.u[k] - before[k];
+  const auto dist = mechanics::distortion(xp, du);
+  res.distortion_after_release = dist.max;
+  res.rms_distortion_after_release = dist.rms;
+  return rel;
+}
 
-  // Outputs.
-  const auto ps = mechanics::particle_stress(*final_body, *final_state, final_eps);
+// Step 6: the stress file (per particle stress, von Mises, displacement, plastic strain, and the state the next
+// layer carries on) and the part's figures: maxima, volume-weighted means, shape change, stress against height.
+// `out_body`: the body index of each output particle's row, `final_*` the body solved last (the part when released).
+void write_outputs(const io::StageFile& bed, const StressOptions& o, const BodyParticles& bp, const Birth& b,
+                   const std::vector<std::uint32_t>& out_body, const mechanics::Body& final_body,
+                   const mechanics::State& final_state, const std::vector<double>& final_eps, StressResult& res) {
+  const Particles& p = bed.particles;
+  const auto& pk = bp.pk;
+  const auto ps = mechanics::particle_stress(final_body, final_state, final_eps);
   res.bed = bed;
   io::StageFile& out = res.bed;
   out.stage = "stress";
@@ -810,10 +849,10 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
     row_of = kept_rows;
     std::unordered_set<std::int64_t> ids(out.particles.id.begin(), out.particles.id.end());
     io::Bonds kept;
-    for (std::size_t b = 0; b < bed.bonds.pairs.size(); ++b)
-      if (ids.count(bed.bonds.pairs[b][0]) && ids.count(bed.bonds.pairs[b][1])) {
-        kept.pairs.push_back(bed.bonds.pairs[b]);
-        kept.solidification_temperature.push_back(bed.bonds.solidification_temperature[b]);
+    for (std::size_t k = 0; k < bed.bonds.pairs.size(); ++k)
+      if (ids.count(bed.bonds.pairs[k][0]) && ids.count(bed.bonds.pairs[k][1])) {
+        kept.pairs.push_back(bed.bonds.pairs[k]);
+        kept.solidification_temperature.push_back(bed.bonds.solidification_temperature[k]);
       }
     out.bonds = kept;
   }
@@ -840,22 +879,21 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   for (std::size_t i = 0; i < n_out; ++i) {
     const auto k = row_of[i];
     if (k < 0) continue;
-    const auto b = out_body[static_cast<std::size_t>(k)];
     const auto kk = static_cast<std::size_t>(k);
     for (int c = 0; c < 6; ++c) a_stress.values[6 * i + c] = ps.stress[kk][static_cast<std::size_t>(c)];
     a_vm.values[i] = ps.von_mises[kk];
-    for (int c = 0; c < 3; ++c) a_u.values[3 * i + c] = final_state->u[kk][c];
+    for (int c = 0; c < 3; ++c) a_u.values[3 * i + c] = final_state.u[kk][c];
     a_ep.values[i] = ps.plastic_strain[kk];
-    a_ref.values[i] = T_ref[b];
-    a_v.values[i] = mechanics::volumetric_strain(*final_body, *final_state, final_eps, kk);
+    a_ref.values[i] = b.T_ref[out_body[kk]];
+    a_v.values[i] = mechanics::volumetric_strain(final_body, final_state, final_eps, kk);
     a_in.values[i] = 1.0;
-    res.max_displacement = std::max(res.max_displacement, final_state->u[kk].norm());
+    res.max_displacement = std::max(res.max_displacement, final_state.u[kk].norm());
     if (out.particles.state[i] == State::substrate) {
       ++res.substrate_particles;
       continue;
     }
     ++n_part;
-    const double w = final_body->volume[kk];
+    const double w = final_body.volume[kk];
     res.max_von_mises = std::max(res.max_von_mises, ps.von_mises[kk]);
     res.max_plastic_strain = std::max(res.max_plastic_strain, ps.plastic_strain[kk]);
     vm_sum += w * ps.von_mises[kk];
@@ -875,7 +913,7 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
       if (row_of[i] >= 0 && out.particles.state[i] != State::substrate) {
         const auto kk = static_cast<std::size_t>(row_of[i]);
         xs.push_back(out.particles.position[i]);
-        us.push_back(final_state->u[kk]);
+        us.push_back(final_state.u[kk]);
         vms.push_back(ps.von_mises[kk]);
       }
     if (!xs.empty()) {
@@ -891,6 +929,7 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
     res.mean_von_mises = vm_sum / vol_sum;
     for (auto& c : res.mean_stress) c /= vol_sum;
     // Stress against height: bins of one median diameter.
+    const double d50 = bp.d50;
     const int bins = std::max(1, static_cast<int>(std::ceil((zhi - zlo) / d50)));
     res.profile.assign(static_cast<std::size_t>(bins), {});
     for (int k = 0; k < bins; ++k) res.profile[static_cast<std::size_t>(k)].z = zlo + (k + 0.5) * d50;
@@ -910,14 +949,46 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   }
   // The state for the next layer.
   out.springs = {};
-  for (std::size_t s = 0; s < final_body->springs.size(); ++s) {
-    const auto& sp = final_body->springs[s];
+  for (std::size_t s = 0; s < final_body.springs.size(); ++s) {
+    const auto& sp = final_body.springs[s];
     out.springs.pairs.push_back({p.id[pk.index[out_body[sp.i]]], p.id[pk.index[out_body[sp.j]]]});
-    out.springs.offset.push_back(final_state->spring_offset[s]);
-    out.springs.plastic.push_back(final_state->spring_plastic[s]);
+    out.springs.offset.push_back(final_state.spring_offset[s]);
+    out.springs.plastic.push_back(final_state.spring_plastic[s]);
   }
   out.mechanics = calibration_json(res.calibration);
-  res.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+}
+
+}  // namespace
+
+StressResult stress(const io::StageFile& bed, const io::StageFile* previous, const StressOptions& o) {
+  const auto t_start = Clock::now();
+  const physics::Material& m = o.material;
+  if (!(m.youngs_modulus > 0.0) || !(m.thermal_expansion > 0.0))
+    throw Error("material " + m.name + ": the stress stage needs its Young's modulus and thermal expansion");
+  if (previous && previous->stage != "stress")
+    throw UsageError("the previous state must be a stress file, got a '" + previous->stage + "' file");
+  StressResult res;
+  const BodyParticles bp = body_particles(bed, m, o.substrate_margin, res);
+  mechanics::ModelParameters mp;
+  const mechanics::Body body = spring_body(bed, previous, o, bp, mp, res);
+  if (o.progress) o.progress(0.05);
+  mechanics::State st;
+  const Birth birth = state_at_birth(bed, previous, o, bp, body, st, res);
+  mechanics::SolveOptions so;
+  so.tolerance = o.tolerance;
+  if (o.plasticity && !m.yield_table.empty()) so.yield_stress = [&m](double T) { return m.yield_stress(T); };
+  load_thermal_strain(o, bp, body, birth, so, st, res);
+  if (o.release) {
+    const Released rel = release_part(bed, bp, mp, body, st, birth, so, res);
+    if (o.progress) o.progress(0.95);
+    write_outputs(bed, o, bp, birth, rel.keep, rel.body, rel.state, rel.eps, res);
+  } else {
+    if (o.progress) o.progress(0.95);
+    std::vector<std::uint32_t> all(bp.x.size());
+    std::iota(all.begin(), all.end(), 0u);
+    write_outputs(bed, o, bp, birth, all, body, st, birth.eps_now, res);
+  }
+  res.wall_time = seconds_since(t_start);
   if (o.progress) o.progress(1.0);
   return res;
 }
