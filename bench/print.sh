@@ -1,8 +1,9 @@
 #!/bin/bash
 # The default print, timed end to end, beside the same print on the code path before the performance options of
 # 2026-12-24 (issue 12): the multirate far field (active-far-steps), the active region's rebuild interval
-# (active-rebuild-steps) and the coolings' temperature tolerances (solve-temperature-error, iteration-tolerance)
-# taken out of data/cases/print/print.toml, so every one of them is back at its default. Both run with the tools
+# (active-rebuild-steps), the coolings' temperature tolerances (solve-temperature-error, iteration-tolerance) and
+# the stress equilibrium's tolerance ([stress] tolerance) taken out of data/cases/print/print.toml, so every one of
+# them is back at its default, and the coolings' max-step-change back at 200 K. Both run with the tools
 # already built, one after the other, into runs/bench-print/{now,before}; prints each one's wall time, its stages'
 # sums (scan, cool, stress) and its answers (consolidated fraction, central peaks, mean von Mises), then the ratio.
 # usage: bench/print.sh [BUILD=build]
@@ -14,13 +15,18 @@ mkdir -p "$out"
 cd "$root"
 make -s -f Makefile.workflow build BUILD="$build" >/dev/null
 before_config=$out/print-before.toml
-# The four lines go, with their continuation comments; the rest of the file is kept as it is.
+# The five lines go, with their continuation comments, max-step-change is set back to 200 K; the rest of the file
+# is kept as it is.
 /usr/bin/python3 - data/cases/print/print.toml "$before_config" <<'PY'
 import re, sys
 src, dst = sys.argv[1], sys.argv[2]
-drop = ("active-far-steps", "active-rebuild-steps", "solve-temperature-error", "iteration-tolerance")
+drop = ("active-far-steps", "active-rebuild-steps", "solve-temperature-error", "iteration-tolerance", "tolerance")
 out, dropping = [], False
 for line in open(src):
+    if re.match(r"^max-step-change\s*=", line):
+        out.append('max-step-change = "200K"\n')
+        dropping = True
+        continue
     if re.match(r"^(%s)\s*=" % "|".join(drop), line):
         dropping = True
         continue
@@ -30,7 +36,7 @@ for line in open(src):
     out.append(line)
 open(dst, "w").write("".join(out))
 PY
-for key in active-far-steps active-rebuild-steps solve-temperature-error iteration-tolerance; do
+for key in active-far-steps active-rebuild-steps solve-temperature-error iteration-tolerance tolerance; do
   if grep -q "^$key" "$before_config"; then
     echo "bench/print.sh: $key is still in $before_config" >&2
     exit 1
