@@ -894,6 +894,85 @@ void warn_of_limits(ScanResult& res, const thermal::BedNetwork& bn, const ScanMa
                            "; check the bed's layer thickness");
 }
 
+namespace {
+
+// The heat source's options: the scan's, else the material's.
+HeatSourceOptions heat_source_options(const ScanOptions& o, const ScanMaterial& material) {
+  HeatSourceOptions hso;
+  hso.model = o.source;
+  hso.radius = o.spot_radius;
+  hso.dense_absorptivity = o.absorptivity ? *o.absorptivity : material.absorptivity;
+  hso.powder_absorptivity = o.powder_absorptivity ? *o.powder_absorptivity : -1.0;
+  hso.reflectivity = o.reflectivity ? *o.reflectivity : material.powder_reflectivity;
+  hso.extinction = o.extinction ? *o.extinction : 0.0;
+  hso.collapse_melt = o.collapse_melt;
+  hso.capture_reflection = o.capture_reflection;
+  return hso;
+}
+
+// The particle nearest each point.
+std::vector<std::size_t> nearest_particles(const Particles& p, const std::vector<Vec3>& points) {
+  std::vector<std::size_t> out;
+  for (const auto& pt : points) {
+    std::size_t best = 0;
+    double bd = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (const double dd = (p.position[i] - pt).squaredNorm(); dd < bd) {
+        bd = dd;
+        best = i;
+      }
+    out.push_back(best);
+  }
+  return out;
+}
+
+// The scan's time series, the stage file's observables (H5MD /observables/<name>).
+struct ScanSeries {
+  io::Observable tmax, probe, pool, energy, laser, fused;
+  explicit ScanSeries(std::size_t probes) {
+    fused.unit = "1";  // particles deposited as powder that are now molten or consolidated
+    tmax.unit = "K";
+    probe.unit = "K";
+    probe.columns = std::max<std::size_t>(1, probes);
+    pool.unit = "m";
+    pool.columns = 3;
+    energy.unit = "J";
+    energy.columns = 9;
+    laser.unit = "m";
+    laser.columns = 3;  // x, y, power (W)
+  }
+  std::array<io::Observable*, 6> all() { return {&tmax, &probe, &pool, &energy, &laser, &fused}; }
+  void store(std::map<std::string, io::Observable>& obs, bool with_probes) const {
+    obs["max_temperature"] = tmax;
+    if (with_probes) obs["probe_temperature"] = probe;
+    obs["melt_pool_size"] = pool;
+    obs["energy_ledger"] = energy;
+    obs["laser"] = laser;
+    obs["fused_particles"] = fused;
+  }
+};
+
+// The medians of the tracks' width, depth and length, their sections and samples summed.
+TrackMeasure track_medians(const std::vector<TrackMeasure>& tracks) {
+  TrackMeasure m;
+  if (tracks.empty()) return m;
+  std::vector<double> w, d, l;
+  for (const auto& tr : tracks) {
+    w.push_back(tr.width);
+    d.push_back(tr.depth);
+    l.push_back(tr.length);
+    m.depth_reaches_bottom = m.depth_reaches_bottom || tr.depth_reaches_bottom;
+    m.sections += tr.sections;
+    m.length_samples += tr.length_samples;
+  }
+  m.width = median(w);
+  m.depth = median(d);
+  m.length = median(l);
+  return m;
+}
+
+}  // namespace
+
 ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const ScanMaterial& material,
                 const ScanOptions& o) {
   // --- the bed, the layer's path and their checks
@@ -917,15 +996,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   bo.faces = o.faces;
   thermal::BedNetwork bn = thermal::build_bed_network(bed, bo);
   const double R = o.spot_radius;
-  HeatSourceOptions hso;
-  hso.model = o.source;
-  hso.radius = R;
-  hso.dense_absorptivity = o.absorptivity ? *o.absorptivity : material.absorptivity;
-  hso.powder_absorptivity = o.powder_absorptivity ? *o.powder_absorptivity : -1.0;
-  hso.reflectivity = o.reflectivity ? *o.reflectivity : material.powder_reflectivity;
-  hso.extinction = o.extinction ? *o.extinction : 0.0;
-  hso.collapse_melt = o.collapse_melt;
-  hso.capture_reflection = o.capture_reflection;
+  const HeatSourceOptions hso = heat_source_options(o, material);
   HeatSource source(p0, bn, hso);
 
   ScanResult res;
@@ -943,16 +1014,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   res.scanned_length = exposed_length;
   res.property_limit = material.property_limit;
   res.reference_plane = bed.layer.top - bed.layer.thickness;
-  for (const auto& pt : o.probes) {  // the particle nearest each probe point
-    std::size_t best = 0;
-    double bd = std::numeric_limits<double>::infinity();
-    for (std::size_t i = 0; i < n; ++i)
-      if (const double dd = (p0.position[i] - pt).squaredNorm(); dd < bd) {
-        bd = dd;
-        best = i;
-      }
-    res.probe_particles.push_back(best);
-  }
+  res.probe_particles = nearest_particles(p0, o.probes);
 
   Consolidation consolidation(res, bn, solver, source, melt, p0, material.melt_anisotropy);
   const double track_cell = bn.substrate_spacing > 0.0 ? bn.substrate_spacing : bn.d50;
@@ -972,18 +1034,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   std::vector<std::uint8_t> pool_mark(n, 0);
 
   // --- observables
-  auto& obs = res.bed.observables;
-  io::Observable ob_tmax, ob_probe, ob_pool, ob_energy, ob_laser, ob_fused;
-  ob_fused.unit = "1";  // particles deposited as powder that are now molten or consolidated
-  ob_tmax.unit = "K";
-  ob_probe.unit = "K";
-  ob_probe.columns = std::max<std::size_t>(1, o.probes.size());
-  ob_pool.unit = "m";
-  ob_pool.columns = 3;
-  ob_energy.unit = "J";
-  ob_energy.columns = 9;
-  ob_laser.unit = "m";
-  ob_laser.columns = 3;  // x, y, power (W)
+  ScanSeries series(o.probes.size());
   EnergyLedger& led = res.ledger;
   io::Vec2 last_dir(1.0, 0.0);
   std::size_t seg = 0;
@@ -1013,18 +1064,18 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
       ob.time.push_back(time);
       ob.value.insert(ob.value.end(), v);
     };
-    push(ob_tmax, {tm});
-    ob_probe.step.push_back(step);
-    ob_probe.time.push_back(time);
-    if (o.probes.empty()) ob_probe.value.push_back(0.0);
-    for (auto i : res.probe_particles) ob_probe.value.push_back(solver.temperature()[i]);
-    push(ob_pool, {mp.length, mp.width, mp.depth});
+    push(series.tmax, {tm});
+    series.probe.step.push_back(step);
+    series.probe.time.push_back(time);
+    if (o.probes.empty()) series.probe.value.push_back(0.0);
+    for (auto i : res.probe_particles) series.probe.value.push_back(solver.temperature()[i]);
+    push(series.pool, {mp.length, mp.width, mp.depth});
     const double stored = active ? solver.stored_energy(active->touched()) : solver.stored_energy();
     const double latent = active ? solver.stored_latent_energy(active->touched()) : solver.stored_latent_energy();
-    push(ob_energy, {led.delivered, led.absorbed_powder, led.absorbed_substrate, stored - latent, latent,
+    push(series.energy, {led.delivered, led.absorbed_powder, led.absorbed_substrate, stored - latent, latent,
                      solver.boundary_loss(), led.absorbed_dense, solver.radiation_loss(), solver.evaporation_loss()});
-    push(ob_laser, {c.x(), c.y(), P});
-    push(ob_fused, {static_cast<double>(consolidation.fused())});
+    push(series.laser, {c.x(), c.y(), P});
+    push(series.fused, {static_cast<double>(consolidation.fused())});
   };
   auto fill_bed = [&]() {
     for (std::size_t i = 0; i < n; ++i) res.bed.particles.temperature[i] = solver.temperature()[i];
@@ -1094,7 +1145,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
       a(m.from.x()), a(m.from.y()), a(m.to.x()), a(m.to.y()), a(m.width), a(m.depth), a(m.length);
       a(m.sections), a(m.length_samples), a(m.depth_reaches_bottom);
     });
-    for (io::Observable* ob : {&ob_tmax, &ob_probe, &ob_pool, &ob_energy, &ob_laser, &ob_fused})
+    for (io::Observable* ob : series.all())
       a.list(ob->step), a.list(ob->time), a.list(ob->value);
   };
   if (!o.checkpoint.resume.empty()) {
@@ -1217,27 +1268,9 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   res.mean_far_particles = active ? active->mean_far_size() : 0.0;
   res.far_catch_ups = active ? active->catch_ups() : 0;
   res.active_rebuilds = active ? active->rebuilds() : 0;
-  if (!res.tracks.empty()) {
-    std::vector<double> w, d, l;
-    for (const auto& tr : res.tracks) {
-      w.push_back(tr.width);
-      d.push_back(tr.depth);
-      l.push_back(tr.length);
-      res.track_median.depth_reaches_bottom = res.track_median.depth_reaches_bottom || tr.depth_reaches_bottom;
-      res.track_median.sections += tr.sections;
-      res.track_median.length_samples += tr.length_samples;
-    }
-    res.track_median.width = median(w);
-    res.track_median.depth = median(d);
-    res.track_median.length = median(l);
-  }
+  res.track_median = track_medians(res.tracks);
   warn_of_limits(res, bn, material);
-  obs["max_temperature"] = ob_tmax;
-  if (!o.probes.empty()) obs["probe_temperature"] = ob_probe;
-  obs["melt_pool_size"] = ob_pool;
-  obs["energy_ledger"] = ob_energy;
-  obs["laser"] = ob_laser;
-  obs["fused_particles"] = ob_fused;
+  series.store(res.bed.observables, !o.probes.empty());
   return res;
 }
 

@@ -312,9 +312,10 @@ TEST(Resume, a_scan_interrupted_twice_and_resumed_ends_bit_identical_to_an_unint
     const fs::path reference = scene.dir / "reference.vtkhdf";
     const auto plain = test::run_tool("lpbf-scan", scene.scan_arguments(out, extra) + " -q --report -");
     ASSERT_EQ(plain.exit_code, 0) << plain.err;
-    if (extra.find("far-steps") != std::string::npos)
+    if (extra.find("far-steps") != std::string::npos) {
       EXPECT_GT(nlohmann::json::parse(plain.out)["active_region"]["far_catch_ups"].get<long>(), 0)
           << "the far part is caught up (its state is in the checkpoint)";
+    }
     fs::rename(out, reference);
 
     const auto first = interrupt_run("lpbf-scan", scene.scan_arguments(out, extra), at_progress("scan", 30));
