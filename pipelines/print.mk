@@ -95,7 +95,7 @@ $(PRINT_RUN)/L$(1).cooled.vtkhdf $(PRINT_RUN)/L$(1).cooled.json &: $(PRINT_RUN)/
 
 # The stress after layer k's cooling, carrying layer k-1's state forward.
 $(PRINT_RUN)/L$(1).stressed.vtkhdf $(PRINT_RUN)/L$(1).stressed.json $(PRINT_RUN)/L$(1).stress.csv &: \
-		$(PRINT_RUN)/L$(1).cooled.vtkhdf $(call print_stress_floor,$(1)) $(BIN)/lpbf-stress
+		$(PRINT_RUN)/L$(1).cooled.vtkhdf $(call print_stress_floor,$(1)) $(PRINT_CONFIG) $(BIN)/lpbf-stress
 	$(call print_progress,$(call print_stage,$(1),4),layer $(1)/$(PRINT_LAYERS) stress)
 	$(Q)$(BIN)/lpbf-stress $$< --config $(PRINT_CONFIG) $(if $(call print_stress_floor,$(1)),--previous $(call print_stress_floor,$(1))) $(print_resume) \
 		-o $(PRINT_RUN)/L$(1).stressed.vtkhdf --report $(PRINT_RUN)/L$(1).stressed.json \
@@ -114,7 +114,7 @@ $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/part.stl &: $(PRINT
 
 # The finished part: the last layer's stress state cooled to room temperature, then cut from the plate.
 $(PRINT_RUN)/part.stressed.vtkhdf $(PRINT_RUN)/part.stressed.json $(PRINT_RUN)/part.stress.csv &: \
-		$(PRINT_LAST) $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf $(BIN)/lpbf-stress
+		$(PRINT_LAST) $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf $(PRINT_CONFIG) $(BIN)/lpbf-stress
 	$(call print_progress,$(PRINT_TOTAL),part at 293 K released from the plate)
 	$(Q)$(BIN)/lpbf-stress $(PRINT_LAST) --config $(PRINT_CONFIG) --previous $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf --temperature 293K $(print_resume) \
 		--release -o $(PRINT_RUN)/part.stressed.vtkhdf --report $(PRINT_RUN)/part.stressed.json \
