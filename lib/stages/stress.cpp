@@ -525,8 +525,15 @@ BodyParticles body_particles(const io::StageFile& bed, const physics::Material& 
 // Step 2: the calibration (given, the previous layer's, or made on a block of this powder, cached), and the spring
 // body with it; the plate's lattice is not the powder's packing the calibration saw, so its springs are scaled to
 // give the lattice the material's E along z (the direction the part loads it).
+// The model's micro-parameters: the calibration's, at the material's Young's modulus.
+mechanics::ModelParameters model_parameters(const mechanics::Calibration& c, const physics::Material& m) {
+  mechanics::ModelParameters mp = c.parameters;
+  mp.youngs_modulus = m.youngs_modulus;
+  return mp;
+}
+
 mechanics::Body spring_body(const io::StageFile& bed, const io::StageFile* previous, const StressOptions& o,
-                            const BodyParticles& bp, mechanics::ModelParameters& mp, StressResult& res) {
+                            const BodyParticles& bp, StressResult& res) {
   const physics::Material& m = o.material;
   if (o.calibration) {
     res.calibration = *o.calibration;
@@ -537,9 +544,8 @@ mechanics::Body spring_body(const io::StageFile& bed, const io::StageFile* previ
     res.calibration = calibrate_for_powder(bp.diam, m, o.calibration_seed, o.cache_dir, &cached);
     res.calibrated_here = !cached;
   }
-  mp = res.calibration.parameters;
-  mp.youngs_modulus = m.youngs_modulus;
-  mechanics::Body body = mechanics::build_body(bp.x, bp.volume, periodic_box(bed.box), bp.pk.bonds, mp);
+  mechanics::Body body =
+      mechanics::build_body(bp.x, bp.volume, periodic_box(bed.box), bp.pk.bonds, model_parameters(res.calibration, m));
   std::vector<std::uint8_t> lattice(bp.x.size(), 0);
   for (std::size_t b = 0; b < lattice.size(); ++b) lattice[b] = bed.particles.state[bp.pk.index[b]] == State::substrate;
   res.substrate_spring_factor = mechanics::scale_lattice_to_modulus(body, lattice, m.youngs_modulus);
@@ -725,6 +731,16 @@ void load_thermal_strain(const StressOptions& o, const BodyParticles& bp, const 
   res.solve_time += seconds_since(t_phase);
 }
 
+// The bonds whose two ends both have a new index (`renumber`: -1 for the particles left out), in those indices.
+std::vector<std::array<std::uint32_t, 2>> bonds_among(const std::vector<std::array<std::uint32_t, 2>>& bonds,
+                                                      const std::vector<std::int64_t>& renumber) {
+  std::vector<std::array<std::uint32_t, 2>> out;
+  for (const auto& bd : bonds)
+    if (renumber[bd[0]] >= 0 && renumber[bd[1]] >= 0)
+      out.push_back({static_cast<std::uint32_t>(renumber[bd[0]]), static_cast<std::uint32_t>(renumber[bd[1]])});
+  return out;
+}
+
 // Step 5 (--release): the part without the substrate, free, from the clamped state.
 struct Released {
   std::vector<std::uint32_t> keep;  // body index of each part particle
@@ -733,7 +749,7 @@ struct Released {
   std::vector<double> eps;          // thermal strain now
 };
 
-Released release_part(const io::StageFile& bed, const BodyParticles& bp, const mechanics::ModelParameters& mp,
+Released release_part(const io::StageFile& bed, const BodyParticles& bp, const physics::Material& m,
                       const mechanics::Body& body, const mechanics::State& st, const Birth& b,
                       const mechanics::SolveOptions& so, StressResult& res) {
   const Particles& p = bed.particles;
@@ -751,11 +767,7 @@ Released release_part(const io::StageFile& bed, const BodyParticles& bp, const m
   {
     // What only the plate held (chain ends, pieces too small once it is cut away) is loose: dropped as
     // keep_rigid drops it from the body, so it cannot swing freely in the released part.
-    std::vector<std::array<std::uint32_t, 2>> bonds_of_part;
-    for (const auto& bd : pk.bonds)
-      if (part_of[bd[0]] >= 0 && part_of[bd[1]] >= 0)
-        bonds_of_part.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
-    const auto held = rigid_pieces(keep.size(), bonds_of_part, nullptr);
+    const auto held = rigid_pieces(keep.size(), bonds_among(pk.bonds, part_of), nullptr);
     std::vector<std::uint32_t> rigid;
     std::fill(part_of.begin(), part_of.end(), -1);
     for (std::size_t k = 0; k < keep.size(); ++k)
@@ -775,11 +787,8 @@ Released release_part(const io::StageFile& bed, const BodyParticles& bp, const m
     vp.push_back(bp.volume[keep[k]]);
     rel.eps[k] = b.eps_now[keep[k]];
   }
-  std::vector<std::array<std::uint32_t, 2>> bonds;
-  for (const auto& bd : pk.bonds)
-    if (part_of[bd[0]] >= 0 && part_of[bd[1]] >= 0)
-      bonds.push_back({static_cast<std::uint32_t>(part_of[bd[0]]), static_cast<std::uint32_t>(part_of[bd[1]])});
-  rel.body = mechanics::build_body(xp, vp, periodic_box(bed.box), bonds, mp);
+  const auto bonds = bonds_among(pk.bonds, part_of);
+  rel.body = mechanics::build_body(xp, vp, periodic_box(bed.box), bonds, model_parameters(res.calibration, m));
   rel.state.reset(rel.body);
   for (std::size_t k = 0; k < keep.size(); ++k) rel.state.u[k] = st.u[keep[k]];
   std::unordered_map<std::uint64_t, std::size_t> clamped_spring;
@@ -969,8 +978,7 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
     throw UsageError("the previous state must be a stress file, got a '" + previous->stage + "' file");
   StressResult res;
   const BodyParticles bp = body_particles(bed, m, o.substrate_margin, res);
-  mechanics::ModelParameters mp;
-  const mechanics::Body body = spring_body(bed, previous, o, bp, mp, res);
+  const mechanics::Body body = spring_body(bed, previous, o, bp, res);
   if (o.progress) o.progress(0.05);
   mechanics::State st;
   const Birth birth = state_at_birth(bed, previous, o, bp, body, st, res);
@@ -979,7 +987,7 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   if (o.plasticity && !m.yield_table.empty()) so.yield_stress = [&m](double T) { return m.yield_stress(T); };
   load_thermal_strain(o, bp, body, birth, so, st, res);
   if (o.release) {
-    const Released rel = release_part(bed, bp, mp, body, st, birth, so, res);
+    const Released rel = release_part(bed, bp, m, body, st, birth, so, res);
     if (o.progress) o.progress(0.95);
     write_outputs(bed, o, bp, birth, rel.keep, rel.body, rel.state, rel.eps, res);
   } else {
