@@ -3,8 +3,9 @@
 # (20,000 316L spheres 16/24/32/40 um at 15/35/35/15 % by mass, 7950 kg/m3, Hertz with tangential history,
 # E = 5e7 Pa, nu = 0.3, e = 0.5, mu = 0.5, no rolling friction, dt = 1e-7 s, 150,000 steps, 1 x 1 mm periodic in
 # x and y, plane wall at z = 0, cloud inserted in 0.05..1.45 mm at -0.2 m/s, neighbour skin 5 um), one thread each.
-# Prints both wall times, their ratio and both bulk packing fractions (0.05..0.20 mm, measured by bench/packing.py
-# the same way for both outputs).
+# Prints both wall times, their ratio and both bulk packing fractions (0.05..0.20 mm) and coordinations, measured
+# by bench/packing.py the same way for both outputs; lpbf runs once per LPBF_SLEEP_SPEEDS entry (default "0
+# 3e-4m/s": without and with sleeping particles).
 #
 # usage: bench/liggghts_deposit.sh [--reuse-liggghts DIR] [N] [STEPS]
 #   --reuse-liggghts DIR: take LIGGGHTS' final.dump and walltime.txt ("start end" epoch seconds) from DIR
@@ -36,34 +37,42 @@ else
 fi
 lig_time=$(echo "$t1 - $t0" | bc -l)
 
-s0=$(date +%s.%N)
-"$bin/lpbf-deposit" -o "$work/lpbf.vtkhdf" --method dem --psd "$root/data/powders/316L-liggghts-4.csv" \
-  --extent 1mm,1mm --substrate-thickness 0 --count "$N" --density 7950kg/m^3 \
-  --youngs-modulus 5e7Pa --poisson-ratio 0.3 --restitution 0.5 --friction 0.5 --rolling-friction 0 \
-  --dt 1e-7s --steps "$STEPS" --insert-gap 0.05mm --insert-height 1.4mm --insert-velocity 0.2m/s --skin 5um \
-  --bulk-band 0.05mm,0.2mm --history-every 5000 --seed 1 --report "$work/lpbf.json" -q
-s1=$(date +%s.%N)
-lpbf_time=$(echo "$s1 - $s0" | bc -l)
-lpbf_cpu=$(/usr/bin/python3 -c "import json; print(json.load(open('$work/lpbf.json'))['deposition_cpu_time_s'])")
-cp "$work/lpbf.json" "${LPBF_BENCH_REPORT:-/dev/null}" 2>/dev/null || true
-if [ -n "${LPBF_BENCH_OUT:-}" ]; then  # keep both beds' packing profiles (2 um slices) and the lpbf report
-  mkdir -p "$LPBF_BENCH_OUT"
-  cp "$work/lpbf.json" "$LPBF_BENCH_OUT/lpbf.json"
-  if [ -z "$reuse" ]; then  # LIGGGHTS' run, reusable with --reuse-liggghts
-    mkdir -p "$LPBF_BENCH_OUT/liggghts-run"
-    cp "$work/final.dump" "$work/walltime.txt" "$work/liggghts.out" "$LPBF_BENCH_OUT/liggghts-run/"
-  fi
-  /usr/bin/python3 "$here/packing.py" "$lig_dump" 0 0.3e-3 --area 1e-3,1e-3 --profile 2e-6 > "$LPBF_BENCH_OUT/liggghts_profile.csv"
-  /usr/bin/python3 "$here/packing.py" "$work/lpbf.vtkhdf" 0 0.3e-3 --area 1e-3,1e-3 --profile 2e-6 > "$LPBF_BENCH_OUT/lpbf_profile.csv"
-fi
-
-lig_phi=$(/usr/bin/python3 "$here/packing.py" "$lig_dump" 0.05e-3 0.20e-3 --area 1e-3,1e-3 | awk '{print $4}')
-lpbf_phi=$(/usr/bin/python3 "$here/packing.py" "$work/lpbf.vtkhdf" 0.05e-3 0.20e-3 --area 1e-3,1e-3 | awk '{print $4}')
-bytes=$(/usr/bin/python3 -c "import json; print(round(json.load(open('$work/lpbf.json'))['dem']['state_bytes_per_particle']))")
+# lpbf once per sleep speed (LPBF_SLEEP_SPEEDS, "0" = every particle integrated every step, the default of the
+# tool; docs/benchmarks/deposit.md): each run's wall time against LIGGGHTS', its packing and coordination.
+lig_phi=$(/usr/bin/python3 "$here/packing.py" "$lig_dump" 0.05e-3 0.20e-3 --area 1e-3,1e-3 --coordination 1e-3)
 printf 'N %s steps %s\n' "$N" "$STEPS"
-printf 'LIGGGHTS wall time %.1f s, bulk packing %s\n' "$lig_time" "$lig_phi"
-printf 'lpbf     wall time %.1f s (CPU %.1f s), bulk packing %s, DEM state %s B/particle\n' "$lpbf_time" "$lpbf_cpu" \
-  "$lpbf_phi" "$bytes"
-printf 'speed-up (LIGGGHTS / lpbf) %.2f by wall time, %.2f by lpbf CPU time; packing difference %+.4f\n' \
-  "$(echo "$lig_time / $lpbf_time" | bc -l)" "$(echo "$lig_time / $lpbf_cpu" | bc -l)" "$(echo "$lpbf_phi - $lig_phi" | bc -l)"
+printf 'LIGGGHTS wall time %.1f s, bulk %s\n' "$lig_time" "$lig_phi"
+lig_packing=$(echo "$lig_phi" | awk '{print $4}')
+for sleep in ${LPBF_SLEEP_SPEEDS:-0 3e-4m/s}; do
+  tag=$(echo "$sleep" | tr -c 'a-zA-Z0-9.-' '_')
+  s0=$(date +%s.%N)
+  "$bin/lpbf-deposit" -o "$work/lpbf.vtkhdf" --method dem --psd "$root/data/powders/316L-liggghts-4.csv" \
+    --extent 1mm,1mm --substrate-thickness 0 --count "$N" --density 7950kg/m^3 \
+    --youngs-modulus 5e7Pa --poisson-ratio 0.3 --restitution 0.5 --friction 0.5 --rolling-friction 0 \
+    --dt 1e-7s --steps "$STEPS" --insert-gap 0.05mm --insert-height 1.4mm --insert-velocity 0.2m/s --skin 5um \
+    --bulk-band 0.05mm,0.2mm --history-every 5000 --seed 1 --sleep-speed "$sleep" --report "$work/lpbf.json" -q
+  s1=$(date +%s.%N)
+  lpbf_time=$(echo "$s1 - $s0" | bc -l)
+  lpbf_cpu=$(/usr/bin/python3 -c "import json; print(json.load(open('$work/lpbf.json'))['deposition_cpu_time_s'])")
+  cp "$work/lpbf.json" "${LPBF_BENCH_REPORT:-/dev/null}" 2>/dev/null || true
+  if [ -n "${LPBF_BENCH_OUT:-}" ]; then  # keep both beds' packing profiles (2 um slices) and the lpbf report
+    mkdir -p "$LPBF_BENCH_OUT"
+    if [ "$sleep" = 0 ]; then suffix=""; else suffix="_sleep_$tag"; fi
+    cp "$work/lpbf.json" "$LPBF_BENCH_OUT/lpbf$suffix.json"
+    if [ -z "$reuse" ] && [ ! -d "$LPBF_BENCH_OUT/liggghts-run" ]; then  # LIGGGHTS' run, reusable with --reuse-liggghts
+      mkdir -p "$LPBF_BENCH_OUT/liggghts-run"
+      cp "$work/final.dump" "$work/walltime.txt" "$work/liggghts.out" "$LPBF_BENCH_OUT/liggghts-run/"
+      /usr/bin/python3 "$here/packing.py" "$lig_dump" 0 0.3e-3 --area 1e-3,1e-3 --profile 2e-6 > "$LPBF_BENCH_OUT/liggghts_profile.csv"
+    fi
+    /usr/bin/python3 "$here/packing.py" "$work/lpbf.vtkhdf" 0 0.3e-3 --area 1e-3,1e-3 --profile 2e-6 > "$LPBF_BENCH_OUT/lpbf${suffix}_profile.csv"
+  fi
+  lpbf_phi=$(/usr/bin/python3 "$here/packing.py" "$work/lpbf.vtkhdf" 0.05e-3 0.20e-3 --area 1e-3,1e-3 --coordination 1e-3)
+  lpbf_packing=$(echo "$lpbf_phi" | awk '{print $4}')
+  bytes=$(/usr/bin/python3 -c "import json; print(round(json.load(open('$work/lpbf.json'))['dem']['state_bytes_per_particle']))")
+  printf 'lpbf --sleep-speed %s: wall time %.1f s (CPU %.1f s), bulk %s, DEM state %s B/particle\n' "$sleep" \
+    "$lpbf_time" "$lpbf_cpu" "$lpbf_phi" "$bytes"
+  printf '  speed-up (LIGGGHTS / lpbf) %.2f by wall time, %.2f by lpbf CPU time; packing difference %+.4f\n' \
+    "$(echo "$lig_time / $lpbf_time" | bc -l)" "$(echo "$lig_time / $lpbf_cpu" | bc -l)" \
+    "$(echo "$lpbf_packing - $lig_packing" | bc -l)"
+done
 uptime

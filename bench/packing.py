@@ -1,10 +1,12 @@
 #!/usr/bin/python3
 """Packing fraction of a bed in a z band, the same way for an lpbf stage file and a LIGGGHTS dump.
 
-usage: packing.py FILE ZLO ZHI [--area AX,AY] [--profile BIN]
+usage: packing.py FILE ZLO ZHI [--area AX,AY] [--profile BIN] [--coordination TOL]
 FILE: .vtkhdf (lpbf; /particles/bed) or a LIGGGHTS custom dump with columns id radius x y z ...
 Solid fraction = sum of exact sphere-slab intersection volumes / (box area x (ZHI - ZLO)); lengths in metres.
-Prints: particles and solid fraction; with --profile BIN, a CSV of solid fraction in slices of BIN from ZLO to ZHI.
+Prints: particles and solid fraction; with --profile BIN, a CSV of solid fraction in slices of BIN from ZLO to ZHI;
+with --coordination TOL, also the mean number of touching neighbours per particle over the whole bed (gap at most
+TOL x (r_i + r_j), x and y periodic over --area, the plane not counted): lpbf-deposit's coordination_number.
 """
 import sys
 import numpy as np
@@ -53,6 +55,23 @@ def slab(z, r, z0, z1):
     return np.sum(np.pi * (rr * rr * (b - a) - (b ** 3 - a ** 3) / 3.0))
 
 
+def coordination(x, r, lx, ly, tol):
+    from scipy.spatial import cKDTree
+    p = x.copy()
+    p[:, 0] %= lx
+    p[:, 1] %= ly
+    p[:, 2] -= p[:, 2].min()
+    tree = cKDTree(p, boxsize=[lx, ly, 1e3])  # z far wider than the bed: not periodic in effect
+    reach = 2.0 * r.max() * (1.0 + tol)
+    pairs = tree.query_pairs(reach, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = p[j] - p[i]
+    d[:, 0] -= lx * np.round(d[:, 0] / lx)
+    d[:, 1] -= ly * np.round(d[:, 1] / ly)
+    gap = np.linalg.norm(d, axis=1) - r[i] - r[j]
+    return 2.0 * np.count_nonzero(gap <= tol * (r[i] + r[j])) / len(r)
+
+
 def main():
     path, z0, z1 = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
     area = None
@@ -72,7 +91,12 @@ def main():
             z += b
         return
     phi = slab(x[:, 2], r, z0, z1) / (area * (z1 - z0))
-    print(f"particles {len(r)} packing {phi:.4f} band {z0:g} {z1:g}")
+    line = f"particles {len(r)} packing {phi:.4f} band {z0:g} {z1:g}"
+    if "--coordination" in sys.argv:
+        tol = float(sys.argv[sys.argv.index("--coordination") + 1])
+        lx, ly = (float(v) for v in next(sys.argv[k + 1] for k, a in enumerate(sys.argv) if a == "--area").split(","))
+        line += f" coordination {coordination(x, r, lx, ly, tol):.3f}"
+    print(line)
 
 
 if __name__ == "__main__":

@@ -142,6 +142,12 @@ int main(int argc, char** argv) {
   cli::add_quantity(app, "--insert-gap", dem.insert_gap, units::length,
                     "DEM: gap between the floor's top and the cloud");
   cli::add_quantity(app, "--skin", dem.skin, units::length, "DEM: Verlet list skin (0: 0.3 x smallest diameter)");
+  cli::add_quantity(app, "--sleep-speed", dem.sleep_speed, units::speed,
+                    "DEM: a particle slower than this (and spinning slower, r|w|), resting on --sleep-contacts "
+                    "partners, for 8 checks 64 steps apart sleeps until a contact partner moves against it 10x faster "
+                    "(0: never)");
+  app.add_option("--sleep-contacts", dem.sleep_contacts, "DEM: touching partners (the plane counts) a sleeper rests on")
+      ->capture_default_str();
   cli::add_quantity(app, "--gravity", dem.gravity, units::acceleration, "DEM: gravity along -z");
   // The presets' figures: the deposition chart of docs/validation/tradeoff.md (the 15-45 um powder, 0.6 x 0.3 mm,
   // a 50 um layer scraped; seed 1), which `make -f Makefile.workflow tradeoff` re-measures and checks.
@@ -300,6 +306,12 @@ int main(int argc, char** argv) {
                   {"ke_threshold_per_particle_J", o.dem.ke_threshold},
                   {"youngs_modulus_Pa", o.dem.contact.youngs_modulus},
                   {"state_bytes_per_particle", res.bytes_per_particle},
+                  {"sleep", {{"speed_m_s", o.dem.sleep_speed},
+                             {"wake_speed_m_s", o.dem.wake_factor * o.dem.sleep_speed},
+                             {"contacts", o.dem.sleep_contacts},
+                             {"asleep_at_end", res.asleep},
+                             {"fell_asleep", res.sleeps},
+                             {"woken", res.wakes}}},
                   {"kinetic_energy_history_step_time_J", ke}};
     }
     std::ostringstream s;

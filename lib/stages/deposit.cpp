@@ -309,6 +309,7 @@ DepositResult deposit(const io::StageFile* previous, const DepositOptions& o) {
     res.steps = dem.steps;
     res.settled = dem.settled;
     res.bytes_per_particle = dem.bytes_per_particle;
+    res.asleep = dem.asleep, res.sleeps = dem.sleeps, res.wakes = dem.wakes;
     res.history = std::move(dem.history);
   }
   res.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -49,6 +49,15 @@ struct DemOptions {
   std::int64_t history_every = 1000;    // KE sample interval, steps
   double skin = 0.0;                    // Verlet skin, m; 0: 0.3 × smallest diameter
   double max_overlap = 0.05;            // abort when an overlap exceeds this fraction of the smaller diameter
+  // Sleeping (as rigid-body engines do): a moving particle whose speed and spin speed r|w| stay below sleep_speed
+  // (resting on sleep_contacts touching partners) for sleep_checks checks in a row, sleep_every steps apart, is frozen (velocity zero, not integrated; the pairs of
+  // two sleepers are not evaluated) until a contact partner moves against it faster than wake_factor x sleep_speed.
+  // 0: never (every particle integrated every step).
+  double sleep_speed = 0.0;             // m/s
+  int sleep_checks = 8;
+  int sleep_contacts = 3;               // ... and resting on at least this many touching partners (the plane counts)
+  int sleep_every = 64;                 // steps
+  double wake_factor = 10.0;
   std::function<void(double)> progress;  // called now and then with the fraction done (estimate)
 };
 
@@ -108,6 +117,8 @@ struct DepositResult {
   std::int64_t steps = 0;      // DEM steps run
   bool settled = false;
   double bytes_per_particle = 0.0;  // DEM state
+  std::size_t asleep = 0;           // DEM sleeping: asleep at the end, fell asleep, woken (DemOutcome)
+  std::int64_t sleeps = 0, wakes = 0;
   std::size_t stuck = 0;       // geometric: spheres placed after the event limit (still non-overlapping)
   DemHistory history;
   std::vector<double> diameters;  // of the deposited particles
@@ -158,6 +169,9 @@ struct DemOutcome {
   std::int64_t steps = 0;
   bool settled = false;
   double bytes_per_particle = 0.0;
+  // Sleeping (DemOptions::sleep_speed): particles asleep at the end, times a particle fell asleep, was woken.
+  std::size_t asleep = 0;
+  std::int64_t sleeps = 0, wakes = 0;
   DemHistory history;
 };
 DemOutcome sediment(const Particles& floor, const io::Box& box, double floor_z, const std::vector<double>& diameters,

@@ -5,6 +5,11 @@
 // Inside the Verlet list a near list (the pairs within a tenth of the skin, rebuilt from it without cells when the
 // particles may have closed that gap) is all the force loop visits; the force loop runs in batches: a branch-free
 // detection pass, a gather, the contact law in SIMD lanes (AVX2 clone where the processor has it), a scatter.
+// Optionally (DemOptions::sleep_speed) particles at rest sleep, as in rigid-body engines (Box2D, Bullet: a body
+// whose velocity stays below a threshold for a while is frozen until something hits it): a sleeper is not
+// integrated, the pairs of two sleepers are left out of the near list when it is built and skipped by the force
+// loop until then (their springs kept), and a sleeper wakes when a contact partner moves against it faster than
+// the wake speed (the near list is then rebuilt before the next step, with the woken particle's pairs).
 //
 // State per particle (the figure the report gives is measured from the allocated arrays):
 //   position double[3] + radius, 1/m float                  32 B
@@ -14,7 +19,8 @@
 //   Verlet entries (j + image code, spring float[3])         16 B × ~5.5 (pairs within r_i + r_j + skin, half list)
 //   near entries (j + image code + touching flag, entry)      8 B × ~2.8
 //   wall pairs (index, spring) for particles near the plane  16 B × a few %
-// ≈ 92 B + 88 B + 22 B ≈ 190 B, plus one fixed 32 kB contact batch. Positions and distances in double; contact
+//   sleep state (calm checks in a row, or asleep)             1 B
+// ≈ 93 B + 88 B + 22 B ≈ 191 B, plus one fixed 32 kB contact batch. Positions and distances in double; contact
 // forces in float (all magnitudes are far inside float's range: overlaps 1e-10..1e-7 m, forces 1e-12..1e-6 N).
 #include <algorithm>
 #include <cmath>
@@ -152,6 +158,14 @@ class Sediment {
           c.restitution <= 1 && c.friction >= 0 && c.rolling_friction >= 0))
       throw UsageError("dem: contact parameters out of range (E > 0, -1 < nu < 0.5, 0 < e <= 1, mu >= 0)");
     rolling_ = c.rolling_friction > 0.0;
+    if (!(o.sleep_speed >= 0.0) || o.sleep_checks < 1 || o.sleep_checks >= asleep_mark || o.sleep_every < 1 ||
+        o.sleep_contacts < 0 ||
+        !(o.wake_factor >= 1.0))
+      throw UsageError("dem: sleep parameters out of range (speed >= 0, 1 <= checks < 255, every >= 1 step, contacts >= 0, "
+                       "wake factor >= 1)");
+    sleeping_ = o.sleep_speed > 0.0;
+    sleep2_ = float(o.sleep_speed * o.sleep_speed);
+    wake2_ = float(o.wake_factor * o.wake_factor * o.sleep_speed * o.sleep_speed);
 
     double d_min = diameters.empty() ? 0.0 : *std::min_element(diameters.begin(), diameters.end());
     double d_max = diameters.empty() ? 0.0 : *std::max_element(diameters.begin(), diameters.end());
@@ -199,6 +213,7 @@ class Sediment {
     const std::size_t total = n_ + floor.size();
     pos_.resize(total);
     vel_.assign(total, Vel{{0, 0, 0}, {0, 0, 0}});
+    calm_.assign(n_, 0);
     frc_.assign(total, Frc{{0, 0, 0}, {0, 0, 0}});
     for (std::size_t k = 0; k < n_; ++k) {
       const std::size_t i = perm_[k];
@@ -259,6 +274,7 @@ class Sediment {
     float vmax2 = 0.f;
     const float kick = float(loop.synced ? 0.5 * dt_ : dt_);
     for (std::size_t i = 0; i < n_; ++i) {
+      if (calm_[i] == asleep_mark) continue;  // a sleeper stays where it is (its force is incomplete)
       Pos& p = pos_[i];
       Vel& v = vel_[i];
       const Frc& f = frc_[i];
@@ -274,10 +290,11 @@ class Sediment {
     }
     loop.moved += std::sqrt(double(vmax2)) * dt_;
     loop.near_moved += std::sqrt(double(vmax2)) * dt_;
+    if (sleeping_ && (loop.step + 1) % o_.sleep_every == 0) doze();
     if (2.0 * loop.moved > skin_) {
       build();
       loop.moved = loop.near_moved = 0.0;
-    } else if (2.0 * loop.near_moved > near_skin_) {
+    } else if (2.0 * loop.near_moved > near_skin_ || rewire_) {  // rewire_: a sleeper woke
       build_near();
       loop.near_moved = 0.0;
     }
@@ -329,6 +346,8 @@ class Sediment {
       out.velocity[perm_[k]] = Vec3(vel_[k].v[0], vel_[k].v[1], vel_[k].v[2]);
     }
     out.bytes_per_particle = double(bytes()) / double(pos_.size());
+    out.asleep = std::size_t(std::count(calm_.begin(), calm_.end(), asleep_mark));
+    out.sleeps = sleeps_, out.wakes = wakes_;
     return out;
   }
 
@@ -369,6 +388,7 @@ class Sediment {
     a.list(near_offset_);
     a.list(near_, [&](Near& m) { a(m.j), a(m.q); });
     a.list(walls_, [&](WallPair& w) { a(w.i), a(w.s); });
+    a.list(calm_), a(rewire_), a(sleeps_), a(wakes_);
     a.list(history.step), a.list(history.time), a.list(history.kinetic_energy);
     a(max_overlap_), a(last_overlap_), a(worst_);
     std::uint64_t marks[3] = {max_walls_, max_entries_, max_near_};
@@ -379,7 +399,8 @@ class Sediment {
   // Why a restored state cannot be this run's (sizes, indices out of range); empty when it fits.
   std::string misfit(const Loop& loop, const DemHistory& history) const {
     const std::size_t total = n_ + floor_count_;
-    if (pos_.size() != total || vel_.size() != total || frc_.size() != total || perm_.size() != n_)
+    if (pos_.size() != total || vel_.size() != total || frc_.size() != total || perm_.size() != n_ ||
+        calm_.size() != n_)
       return "particle counts";
     if (offset_.size() != n_ + 1 || near_offset_.size() != n_ + 1 || offset_.back() != entries_.size() ||
         near_offset_.back() != near_.size())
@@ -505,6 +526,7 @@ class Sediment {
     for (std::size_t k = 0; k < n_; ++k) rank[inv[k]] = std::uint32_t(k);
     permute(pos_, inv);
     permute(vel_, inv);
+    permute(calm_, inv);
     // The particles that may touch the plane before the next build, with their springs carried over.
     {
       std::vector<std::array<float, 3>> old(walls_.empty() ? 0 : n_, {0.f, 0.f, 0.f});
@@ -578,17 +600,67 @@ class Sediment {
     build_near();
   }
 
+  // The sleep check: an awake particle slower than the sleep speed (and spinning slower, r|ω|) and resting on at
+  // least sleep_contacts touching partners (the plane counts) gains a calm check, any other loses its count;
+  // sleep_checks in a row and it falls asleep, its velocity zeroed.
+  void doze() {
+    const std::uint8_t checks = std::uint8_t(o_.sleep_checks);
+    std::vector<std::uint8_t> touching(n_, 0);
+    auto touch = [&](std::uint32_t k) {
+      if (k < n_ && touching[k] < 255) ++touching[k];
+    };
+    for (std::size_t i = 0; i < n_; ++i)
+      for (std::uint32_t m = near_offset_[i]; m < near_offset_[i + 1]; ++m)
+        if (near_[m].j & touching_bit) touch(std::uint32_t(i)), touch(near_[m].j & index_mask);
+    for (const WallPair& w : walls_)
+      if (pos_[w.i].z - wall_z_ < double(pos_[w.i].r)) touch(w.i);
+    for (std::size_t i = 0; i < n_; ++i) {
+      std::uint8_t& c = calm_[i];
+      if (c == asleep_mark) continue;
+      if (touching[i] < o_.sleep_contacts) {
+        c = 0;
+        continue;
+      }
+      Vel& v = vel_[i];
+      const float r2 = pos_[i].r * pos_[i].r;
+      const float v2 = v.v[0] * v.v[0] + v.v[1] * v.v[1] + v.v[2] * v.v[2];
+      const float w2 = r2 * (v.w[0] * v.w[0] + v.w[1] * v.w[1] + v.w[2] * v.w[2]);
+      if (!(v2 < sleep2_ && w2 < sleep2_)) {
+        c = 0;
+      } else if (++c >= checks) {
+        c = asleep_mark;
+        v = Vel{{0, 0, 0}, {0, 0, 0}};
+        ++sleeps_;
+      }
+    }
+  }
+
+  // A contact of i and j (j may be the fixed floor) whose bodies move apart or together faster than the wake speed:
+  // a sleeper among them wakes (from the next step on, with all its pairs).
+  void wake(std::uint32_t i, std::uint32_t j) {
+    for (std::uint32_t k : {i, j})
+      if (k < n_ && calm_[k] == asleep_mark) {
+        calm_[k] = 0;
+        ++wakes_;
+        rewire_ = true;
+      }
+  }
+
   // The near list: the entries of the Verlet list whose gap is below near_skin_, by index. The force loop visits
   // only these; it is rebuilt from the Verlet list (cheaply: no cells) whenever the particles may have closed a
   // gap of near_skin_. A pair that leaves it cannot be touching, so its spring is cleared.
   void build_near() {
     near_offset_.resize(n_ + 1);
     near_.clear();
+    rewire_ = false;
     for (std::size_t i = 0; i < n_; ++i) {
       near_offset_[i] = std::uint32_t(near_.size());
       const Pos& pi = pos_[i];
+      const bool sleeper = calm_[i] == asleep_mark;
       for (std::uint32_t q = offset_[i]; q < offset_[i + 1]; ++q) {
         Entry& e = entries_[q];
+        const std::uint32_t j = e.j & index_mask;
+        if (sleeper && (j >= n_ || calm_[j] == asleep_mark)) continue;  // frozen together: left out, spring kept
         double d[3];
         if (reach_term(pi, e.j, near_skin_, d) > 0.0) {
           // A spring is nonzero only for a pair that touched at the last step (it is cleared when they part).
@@ -618,9 +690,11 @@ class Sediment {
     b.n = 0;
     Near* near = near_.data();
     const Pos* pos = pos_.data();
+    const std::uint8_t* calm = calm_.data();
     for (std::size_t i = 0; i < n_; ++i) {
       const Pos& pi = pos[i];
       const std::uint32_t end = near_offset_[i + 1];
+      const bool sleeper = calm[i] == asleep_mark;
       int k = b.n;
       for (std::uint32_t m = near_offset_[i]; m < end; ++m) {
         if (k == Batch::capacity) {
@@ -629,6 +703,10 @@ class Sediment {
           k = 0;
         }
         Near& nm = near[m];
+        if (sleeper) {  // two sleepers (or a sleeper and the floor) are frozen together: no force, springs kept
+          const std::uint32_t j = nm.j & index_mask;
+          if (j >= n_ || calm[j] == asleep_mark) continue;
+        }
         double d[3];
         const double h = reach_term(pi, nm.j, 0.0, d);  // > 0: overlap δ = h / (r_i + r_j + |d|)
         b.i[k] = std::uint32_t(i), b.q[k] = m;
@@ -643,7 +721,7 @@ class Sediment {
         }
       }
       b.n = k;
-      if (!periodic_) {  // vertical walls of a non-periodic box: no spring history kept for them
+      if (!periodic_ && calm_[i] != asleep_mark) {  // vertical walls of a non-periodic box: no spring history kept for them
         const double d[4] = {pi.x - box_.lo.x(), box_.hi.x() - pi.x, pi.y - box_.lo.y(), box_.hi.y() - pi.y};
         const float none[3] = {0.f, 0.f, 0.f};
         for (int w = 0; w < 4; ++w)
@@ -653,6 +731,7 @@ class Sediment {
     // The plane z = wall_z (a bare plate, or the bottom under a substrate).
     for (std::size_t w = 0; w < walls_.size(); ++w) {
       WallPair& c = walls_[w];
+      if (calm_[c.i] == asleep_mark) continue;  // resting on the plane: its spring kept
       const double gap = pos[c.i].z - wall_z_;
       if (gap < pos[c.i].r) wall(c.i, 2, -1.0, gap, wall_code | std::uint32_t(w), c.s);
       else c.s[0] = c.s[1] = c.s[2] = 0.f;
@@ -706,6 +785,10 @@ class Sediment {
         b.o[c][k] = pi.r * vi.w[c] + pj.r * vj.w[c];
         if (rolling_) b.w[c][k] = vi.w[c] - vj.w[c];
       }
+      if (sleeping_) {
+        const float s2 = b.v[0][k] * b.v[0][k] + b.v[1][k] * b.v[1][k] + b.v[2][k] * b.v[2][k];
+        if (s2 > wake2_) [[unlikely]] wake(i, j);
+      }
     }
   }
 
@@ -740,6 +823,7 @@ class Sediment {
   void half_kick() {
     const float h = float(0.5 * dt_);
     for (std::size_t i = 0; i < n_; ++i) {
+      if (calm_[i] == asleep_mark) continue;
       Vel& v = vel_[i];
       const Frc& f = frc_[i];
       const float im = h * pos_[i].inv_m, ii = 2.5f * im / (pos_[i].r * pos_[i].r);
@@ -818,7 +902,7 @@ class Sediment {
     return pos_.capacity() * sizeof(Pos) + vel_.capacity() * sizeof(Vel) + frc_.capacity() * sizeof(Frc) +
            max_walls_ * sizeof(WallPair) + offset_.capacity() * 4 + perm_.capacity() * 4 +
            max_entries_ * sizeof(Entry) +  // one neighbour list between builds (two only while building)
-           max_near_ * sizeof(Near) + near_offset_.capacity() * 4;
+           max_near_ * sizeof(Near) + near_offset_.capacity() * 4 + calm_.capacity();
   }
 
   const DemOptions& o_;
@@ -852,6 +936,13 @@ class Sediment {
   std::vector<Near> near_;
   std::vector<std::uint32_t> near_offset_;
   std::size_t max_near_ = 0;
+  // Sleeping: per moving particle its calm checks in a row, or asleep_mark; the squared sleep and wake speeds; the
+  // counts for the report.
+  static constexpr std::uint8_t asleep_mark = 255;
+  std::vector<std::uint8_t> calm_;
+  bool sleeping_ = false, rewire_ = false;
+  float sleep2_ = 0.f, wake2_ = 0.f;
+  std::int64_t sleeps_ = 0, wakes_ = 0;
 };
 
 }  // namespace

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include "core/error.hpp"
@@ -253,6 +254,58 @@ TEST(DemDynamics, a_sphere_dropped_on_a_lattice_comes_to_rest_in_a_pocket) {
       EXPECT_NEAR(u, std::round(u), 1e-2) << "seed " << seed;
     }
   }
+}
+
+// Sleeping (DemOptions::sleep_speed): a particle at rest is frozen where it rests; a bed with sleepers packs as
+// the bed without them, its sleepers woken by the particles that land on them.
+TEST(DemSleep, a_sphere_at_rest_in_a_pocket_falls_asleep_there_with_zero_velocity) {
+  const double d = 30e-6;
+  const io::Box box = periodic_box(8 * d);
+  const Particles floor = make_substrate(box, d, d, 7950.0, 300.0);
+  for (std::uint64_t seed : {1, 2}) {
+    DemOptions o;
+    o.insert_velocity = 0.0;
+    o.steps = 150000;
+    o.history_every = 150000;
+    o.sleep_speed = 1e-4;
+    const auto out = sediment(floor, box, -1e-3, {d}, 7950.0, o, seed);
+    EXPECT_EQ(out.asleep, 1u) << "seed " << seed;
+    EXPECT_GE(out.sleeps, 1) << "seed " << seed;
+    EXPECT_EQ(out.velocity[0].norm(), 0.0) << "a sleeper does not move";
+    EXPECT_NEAR(out.position[0].z(), -0.5 * d + d / std::sqrt(2.0), 1e-3 * d) << "seed " << seed;
+  }
+}
+
+TEST(DemSleep, a_bed_with_sleepers_packs_as_the_bed_without_them_and_its_sleepers_are_woken) {
+  DepositOptions o;
+  o.psd = powder();
+  o.method = DepositMethod::dem;
+  o.extent_x = o.extent_y = 0.25e-3;
+  o.substrate_thickness = 0.0;
+  o.count = 400;
+  o.dem.insert_packing = 0.3;
+  o.dem.history_every = 500;
+  o.seed = 11;
+  const auto plain = deposit(nullptr, o);
+  o.dem.sleep_speed = 3e-4;
+  const auto sleepy = deposit(nullptr, o);
+  EXPECT_EQ(plain.asleep, 0u);
+  EXPECT_TRUE(sleepy.settled);
+  EXPECT_GT(sleepy.asleep, sleepy.deposited / 2);
+  EXPECT_GT(sleepy.wakes, 0) << "particles landing on sleepers wake them";
+  EXPECT_LE(sleepy.steps, plain.steps);
+  // The same bed to the bench's tolerance against LIGGGHTS (0.01 in packing); overlaps as small; on the plate.
+  const double top = 0.6 * plain.metrics.surface;
+  const double phi_plain = slab_packing(plain.bed.particles, plain.bed.box, 0.0, top);
+  const double phi_sleepy = slab_packing(sleepy.bed.particles, sleepy.bed.box, 0.0, top);
+  EXPECT_NEAR(phi_sleepy, phi_plain, 0.01);
+  EXPECT_LT(sleepy.metrics.max_overlap, 1e-3);
+  for (std::size_t i = 0; i < sleepy.bed.particles.size(); ++i)
+    EXPECT_GE(sleepy.bed.particles.position[i].z() - sleepy.bed.particles.radius[i],
+              -5e-3 * sleepy.bed.particles.radius[i]);
+  std::printf("packing %.4f plain, %.4f with sleepers; steps %lld / %lld; asleep %zu of %zu, woken %lld times\n",
+              phi_plain, phi_sleepy, static_cast<long long>(plain.steps), static_cast<long long>(sleepy.steps),
+              sleepy.asleep, sleepy.deposited, static_cast<long long>(sleepy.wakes));
 }
 
 TEST(Deposit, dem_in_a_walled_box_two_cells_wide_finds_every_pair) {

@@ -103,13 +103,16 @@ void expect_same_bed(const fs::path& reference, const fs::path& resumed) {
 
 TEST(Resume, a_dem_deposit_interrupted_twice_and_resumed_ends_bit_identical_to_an_uninterrupted_one) {
   test::TempDir dir;
-  // 1,600 particles on the default substrate, 50,000 steps (~2 s): free fall for the first ~20,000, then contacts.
-  const std::string scene = " --extent 0.4mm,0.4mm --method dem --steps 50000";
+  // 1,600 particles on the default substrate, 50,000 steps (~2 s): free fall for the first ~20,000, then contacts;
+  // with sleeping particles, so that the sleep state (calm counts, sleepers, a pending near-list rewire) is saved.
+  const std::string scene = " --extent 0.4mm,0.4mm --method dem --steps 50000 --sleep-speed 1e-3m/s";
   const fs::path out = dir / "bed.vtkhdf", checkpoint = out.string() + ".checkpoint";
   const fs::path reference = dir / "reference.vtkhdf";
   const auto plain = test::run_tool("lpbf-deposit", "-o " + out.string() + scene + " -q --report -");
   ASSERT_EQ(plain.exit_code, 0) << plain.err;
   EXPECT_NE(plain.out.find("\"resumed\": false"), std::string::npos);
+  EXPECT_NE(plain.out.find("\"fell_asleep\": "), std::string::npos);
+  EXPECT_EQ(plain.out.find("\"fell_asleep\": 0,"), std::string::npos) << "no particle slept: the test saves no sleep state";
   fs::rename(out, reference);
 
   // Stopped at ~40 % (the cloud still falling), resumed and stopped again at ~80 % (settling: springs, touching
