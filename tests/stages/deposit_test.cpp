@@ -177,16 +177,24 @@ TEST(Deposit, dem_refuses_a_time_step_above_the_rayleigh_limit_unless_forced) {
   EXPECT_THROW(deposit(nullptr, o), Error);
 }
 
-TEST(Deposit, dem_sedimentation_settles_into_a_dense_bed_with_small_overlaps) {
+namespace {
+// 400 particles of the 316L powder on a bare plate, 0.25 x 0.25 mm periodic: the fastest DEM scene.
+DepositOptions small_dem_bed() {
   DepositOptions o;
   o.psd = powder();
   o.method = DepositMethod::dem;
   o.extent_x = o.extent_y = 0.25e-3;
-  o.substrate_thickness = 0.0;  // bare plate: the fastest scene
+  o.substrate_thickness = 0.0;
   o.count = 400;
   o.dem.insert_packing = 0.3;
   o.dem.history_every = 500;
   o.seed = 11;
+  return o;
+}
+}  // namespace
+
+TEST(Deposit, dem_sedimentation_settles_into_a_dense_bed_with_small_overlaps) {
+  const DepositOptions o = small_dem_bed();
   const auto r = deposit(nullptr, o);
   EXPECT_TRUE(r.settled);
   EXPECT_LT(r.history.kinetic_energy.back() / double(r.deposited), o.dem.ke_threshold);
@@ -277,15 +285,7 @@ TEST(DemSleep, a_sphere_at_rest_in_a_pocket_falls_asleep_there_with_zero_velocit
 }
 
 TEST(DemSleep, a_bed_with_sleepers_packs_as_the_bed_without_them_and_its_sleepers_are_woken) {
-  DepositOptions o;
-  o.psd = powder();
-  o.method = DepositMethod::dem;
-  o.extent_x = o.extent_y = 0.25e-3;
-  o.substrate_thickness = 0.0;
-  o.count = 400;
-  o.dem.insert_packing = 0.3;
-  o.dem.history_every = 500;
-  o.seed = 11;
+  DepositOptions o = small_dem_bed();
   const auto plain = deposit(nullptr, o);
   o.dem.sleep_speed = 3e-4;
   const auto sleepy = deposit(nullptr, o);
