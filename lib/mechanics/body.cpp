@@ -6,8 +6,11 @@
 #include <Eigen/Sparse>
 #ifdef LPBF_HAVE_CHOLMOD
 #include <cholmod.h>
+#include <sys/mman.h>
 #endif
 #include <algorithm>
+#include <cstdint>
+#include <cstdlib>
 #include <limits>
 #include <memory>
 #include <cmath>
@@ -347,6 +350,38 @@ double incremental_energy(const Body& body, const State& st, const Load& load, c
 namespace {
 
 #ifdef LPBF_HAVE_CHOLMOD
+// CHOLMOD's large blocks (the factor and its workspaces: 0.5 GB on the print's 57,000-particle body) asked of the
+// kernel as transparent huge pages (madvise; a no-op where THP is off): first touching a fresh factor otherwise
+// takes a page fault every 4 KiB, a sixth of the print's release stage (docs/validation/stress.md).
+void advise_huge_pages(void* p, std::size_t n) {
+  constexpr std::uintptr_t huge = std::uintptr_t{2} << 20;
+  if (!p || n < 4 * huge) return;
+  const auto a = (reinterpret_cast<std::uintptr_t>(p) + huge - 1) & ~(huge - 1);
+  const auto e = (reinterpret_cast<std::uintptr_t>(p) + n) & ~(huge - 1);
+  if (e > a) madvise(reinterpret_cast<void*>(a), e - a, MADV_HUGEPAGE);
+}
+void* huge_malloc(std::size_t n) {
+  void* p = std::malloc(n);
+  advise_huge_pages(p, n);
+  return p;
+}
+void* huge_calloc(std::size_t count, std::size_t size) {
+  void* p = std::calloc(count, size);
+  advise_huge_pages(p, count * size);
+  return p;
+}
+void* huge_realloc(void* old, std::size_t n) {
+  void* p = std::realloc(old, n);
+  advise_huge_pages(p, n);
+  return p;
+}
+void use_huge_pages_for_cholmod() {
+  SuiteSparse_config.malloc_func = huge_malloc;
+  SuiteSparse_config.calloc_func = huge_calloc;
+  SuiteSparse_config.realloc_func = huge_realloc;
+  SuiteSparse_config.free_func = std::free;
+}
+
 // The supernodal Cholesky factor of a lower-triangle stiffness (CHOLMOD, Chen, Davis, Hager & Rajamanickam 2008),
 // ordered by METIS nested dissection of the particle graph with each particle's degrees of freedom kept together:
 // the fill of the degree-of-freedom ordering at a third of its graph (on the print's 56,000-particle body: 52 M
@@ -354,6 +389,7 @@ namespace {
 class CholmodFactor {
  public:
   CholmodFactor(const Eigen::SparseMatrix<double>& K, const std::vector<int>& owner) {
+    use_huge_pages_for_cholmod();
     cholmod_start(&c_);
     const int n = static_cast<int>(K.rows());
     cholmod_sparse A = view(K);
