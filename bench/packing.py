@@ -74,7 +74,7 @@ def coordination(x, r, lx, ly, tol):
 
 def main():
     path, z0, z1 = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
-    area = None
+    area, ax, ay = None, None, None
     for k, arg in enumerate(sys.argv):
         if arg == "--area":
             ax, ay = (float(v) for v in sys.argv[k + 1].split(","))
@@ -94,8 +94,9 @@ def main():
     line = f"particles {len(r)} packing {phi:.4f} band {z0:g} {z1:g}"
     if "--coordination" in sys.argv:
         tol = float(sys.argv[sys.argv.index("--coordination") + 1])
-        lx, ly = (float(v) for v in next(sys.argv[k + 1] for k, a in enumerate(sys.argv) if a == "--area").split(","))
-        line += f" coordination {coordination(x, r, lx, ly, tol):.3f}"
+        if ax is None:
+            sys.exit("packing.py: --coordination needs --area AX,AY (the periodic x and y lengths)")
+        line += f" coordination {coordination(x, r, ax, ay, tol):.3f}"
     print(line)
 
 

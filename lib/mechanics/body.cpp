@@ -389,7 +389,8 @@ void use_huge_pages_for_cholmod() {
 class CholmodFactor {
  public:
   CholmodFactor(const Eigen::SparseMatrix<double>& K, const std::vector<int>& owner) {
-    use_huge_pages_for_cholmod();
+    static const bool hooked = (use_huge_pages_for_cholmod(), true);  // once, before CHOLMOD's first allocation
+    (void)hooked;
     cholmod_start(&c_);
     const int n = static_cast<int>(K.rows());
     cholmod_sparse A = view(K);

@@ -49,13 +49,13 @@ struct DemOptions {
   std::int64_t history_every = 1000;    // KE sample interval, steps
   double skin = 0.0;                    // Verlet skin, m; 0: 0.3 × smallest diameter
   double max_overlap = 0.05;            // abort when an overlap exceeds this fraction of the smaller diameter
-  // Sleeping (as rigid-body engines do): a moving particle whose speed and spin speed r|w| stay below sleep_speed
-  // (resting on sleep_contacts touching partners) for sleep_checks checks in a row, sleep_every steps apart, is frozen (velocity zero, not integrated; the pairs of
-  // two sleepers are not evaluated) until a contact partner moves against it faster than wake_factor x sleep_speed.
-  // 0: never (every particle integrated every step).
+  // Sleeping (as rigid-body engines do): a moving particle whose speed and spin speed r|w| stay below sleep_speed,
+  // resting on sleep_contacts touching partners, for sleep_checks checks in a row, sleep_every steps apart, is frozen
+  // (velocity zero, not integrated; the pairs of two sleepers are not evaluated) until a contact partner moves
+  // against it faster than wake_factor x sleep_speed. 0: never (every particle integrated every step).
   double sleep_speed = 0.0;             // m/s
   int sleep_checks = 8;
-  int sleep_contacts = 3;               // ... and resting on at least this many touching partners (the plane counts)
+  int sleep_contacts = 3;               // touching partners a sleeper rests on (the plane counts)
   int sleep_every = 64;                 // steps
   double wake_factor = 10.0;
   std::function<void(double)> progress;  // called now and then with the fraction done (estimate)

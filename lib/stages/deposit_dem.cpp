@@ -159,10 +159,9 @@ class Sediment {
       throw UsageError("dem: contact parameters out of range (E > 0, -1 < nu < 0.5, 0 < e <= 1, mu >= 0)");
     rolling_ = c.rolling_friction > 0.0;
     if (!(o.sleep_speed >= 0.0) || o.sleep_checks < 1 || o.sleep_checks >= asleep_mark || o.sleep_every < 1 ||
-        o.sleep_contacts < 0 ||
-        !(o.wake_factor >= 1.0))
-      throw UsageError("dem: sleep parameters out of range (speed >= 0, 1 <= checks < 255, every >= 1 step, contacts >= 0, "
-                       "wake factor >= 1)");
+        o.sleep_contacts < 0 || !(o.wake_factor >= 1.0))
+      throw UsageError("dem: sleep parameters out of range (speed >= 0, 1 <= checks < 255, every >= 1 step, "
+                       "contacts >= 0, wake factor >= 1)");
     sleeping_ = o.sleep_speed > 0.0;
     sleep2_ = float(o.sleep_speed * o.sleep_speed);
     wake2_ = float(o.wake_factor * o.wake_factor * o.sleep_speed * o.sleep_speed);
