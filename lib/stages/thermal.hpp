@@ -232,7 +232,8 @@ class Solver {
   // update walks from there (no search, no division).
   struct Segment {
     double h_lo, h_hi;  // walk bounds (infinite at the ends: extrapolation)
-    double h0, T0, dTdh, k0, dkdT;
+    double T_at0, dTdh;  // T = T_at0 + h dTdh on the segment
+    double k_at0, dkdh;  // k = k_at0 + h dkdh: independent of T, so the two do not wait on each other
   };
   double advance(std::size_t i, double e_dt, bool enthalpy, double* T, double* k, double* H, std::uint32_t* seg,
                  const Segment* segs, const double* inv_m) const;
