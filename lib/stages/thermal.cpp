@@ -98,7 +98,7 @@ Solver::Solver(const Network& network, const Properties& properties, std::vector
   inv_mass_.resize(T_.size());
   for (std::size_t i = 0; i < T_.size(); ++i) inv_mass_[i] = 1.0 / net_.heat_mass[i];
   seg_.resize(T_.size());
-  for (std::size_t i = 0; i < T_.size(); ++i) seg_[i] = static_cast<std::uint32_t>(props_.enthalpy.segment(T_[i]));
+  for (std::size_t i = 0; i < T_.size(); ++i) set_segment(i, static_cast<std::uint32_t>(props_.enthalpy.segment(T_[i])));
   network_changed();
 }
 
@@ -222,6 +222,14 @@ void Solver::step(double dt, const std::vector<double>& Q, const Subset* active)
 }
 
 namespace {
+// The two hot loops of the explicit step are compiled twice, for x86-64-v3 (AVX2, FMA) and the baseline, and the
+// loader picks one for the CPU it runs on (GCC's function multiversioning).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
+#define LPBF_HOT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define LPBF_HOT_CLONES
+#endif
+
 // Calls f with three std::bool_constant arguments for the run-time flags a, b, c (a loop instantiated per case).
 template <class F>
 void with_flags(bool a, bool b, bool c, F&& f) {
@@ -233,32 +241,74 @@ void with_flags(bool a, bool b, bool c, F&& f) {
   };
   pick(a, [&](auto A) { pick(b, [&](auto B) { pick(c, [&](auto C) { f(A, B, C); }); }); });
 }
+// The links' fluxes on upper-triangular CSR rows [r0, r1): row i's summed into dE[i] and pushed into its later
+// neighbours' (W; g/2 per entry, the link's conductance g (k_i + k_j)/2).
+LPBF_HOT_CLONES void link_fluxes(std::size_t r0, std::size_t r1, const std::uint32_t* __restrict start,
+                                 const std::uint32_t* __restrict cj, const double* __restrict cg,
+                                 const double* __restrict T, const double* __restrict k, double* __restrict dE) {
+  for (std::size_t i = r0; i < r1; ++i) {
+    const double Ti = T[i], ki = k[i];
+    double acc = 0.0;
+    for (std::uint32_t p = start[i], end = start[i + 1]; p < end; ++p) {
+      const std::uint32_t j = cj[p];
+      const double f = cg[p] * (ki + k[j]) * (T[j] - Ti);
+      acc += f;
+      dE[j] -= f;
+    }
+    dE[i] += acc;
+  }
+}
+
+// Particles [b0, b1) of the explicit step from their accumulated power dE (W, then zeroed): enthalpy, T and k on
+// each particle's segment as it stands, without a branch (the compiler vectorises it). Returns 1 when every one
+// kept its segment and a temperature in (0, limit) (a NaN fails both), else 0: the caller sets those right.
+LPBF_HOT_CLONES double enthalpy_block(std::size_t b0, std::size_t b1, double dt, double limit, double* __restrict dE,
+                      double* __restrict H, double* __restrict T, double* __restrict k, const double* __restrict inv_m,
+                      const double* __restrict slo, const double* __restrict shi, const double* __restrict sT,
+                      const double* __restrict sdT, const double* __restrict sk, const double* __restrict sdk) {
+  double good = 1.0;
+  for (std::size_t i = b0; i < b1; ++i) {
+    const double h = (H[i] += dE[i] * dt) * inv_m[i];
+    dE[i] = 0.0;
+    const double Tn = sT[i] + h * sdT[i];
+    k[i] = sk[i] + h * sdk[i];
+    T[i] = Tn;
+    const bool in = (h >= slo[i]) & (h < shi[i]) & (Tn > 0.0) & (Tn < limit);
+    good = in ? good : 0.0;
+  }
+  return good;
+}
 }  // namespace
+
+[[gnu::always_inline]] inline void Solver::walk_segment(std::size_t i, double h) {
+  std::uint32_t sg = seg_[i];
+  while (h >= segments_[sg].h_hi) ++sg;
+  while (h < segments_[sg].h_lo) --sg;
+  set_segment(i, sg);
+}
 
 // New temperature of particle i after it gained the energy e_dt (J), and its conductivity: with the enthalpy
 // method its enthalpy gains e_dt, its segment of the h(T) table is walked if h left it, and T and k follow linearly
 // on the segment; with the apparent heat capacity T gains e_dt / (m c_app(T)).
 [[gnu::always_inline]] inline double Solver::advance(std::size_t i, double e_dt, bool enthalpy, double* __restrict T,
                                                      double* __restrict k, double* __restrict H,
-                                                     std::uint32_t* __restrict seg, const Segment* __restrict segs,
-                                                     const double* __restrict inv_m) const {
+                                                     const double* __restrict inv_m) {
   if (!enthalpy) {
     if (e_dt == 0.0) return T[i];
     const double Tn = T[i] + e_dt * inv_m[i] / props_.apparent_specific_heat(T[i]);
     k[i] = props_.conductivity(Tn);
     return Tn;
   }
+  // One particle at a time (the active region's, the surface's): its segment from the table (one cache line;
+  // the unpacked arrays would be six here), which set_segment keeps equal to them.
   const double h = (H[i] += e_dt) * inv_m[i];
-  std::uint32_t sg = seg[i];
-  if (h >= segs[sg].h_hi || h < segs[sg].h_lo) [[unlikely]] {
-    while (h >= segs[sg].h_hi) ++sg;
-    while (h < segs[sg].h_lo) --sg;
-    seg[i] = sg;
-  }
-  const Segment& S = segs[sg];
+  if (!(h >= segments_[seg_[i]].h_lo && h < segments_[seg_[i]].h_hi)) [[unlikely]]
+    walk_segment(i, h);
+  const Segment& S = segments_[seg_[i]];
   k[i] = S.k_at0 + h * S.dkdh;
   return S.T_at0 + h * S.dTdh;
 }
+
 
 // Surface losses of the explicit step: one backward-Euler Newton step of C dT/dt = -A q(T) per exposed particle from
 // the updated temperature, stable for the stiff evaporation term and without the lag of a loss taken at the start of
@@ -270,7 +320,7 @@ void Solver::surface_losses_explicit(double dt, const Subset* active, double& hi
     const double C = enthalpy ? net_.heat_mass[i] / segments_[seg_[i]].dTdh
                               : net_.heat_mass[i] * props_.apparent_specific_heat(T_[i]);
     const double Tn = advance(i, -surface_power(s, dt, C) * dt, enthalpy, T_.data(), k_.data(), H_.data(),
-                              seg_.data(), segments_.data(), inv_mass_.data());
+                              inv_mass_.data());
     T_[i] = Tn;
     if (local_ && local_bound_.left_band(i, Tn)) moved_.push_back(i);
     hi = std::max(hi, Tn);
@@ -309,23 +359,21 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
   const double* __restrict q = Q.empty() ? nullptr : Q.data();
   const double* __restrict inv_m = inv_mass_.data();
   double* __restrict H = H_.data();
-  std::uint32_t* __restrict segi = seg_.data();
-  const Segment* __restrict segs = segments_.data();
   // The step's source and its temperature range for the divergence check (once after the loops, no branch per
   // particle; the sum catches NaN). Plain locals, never captured by reference nor passed by address: so they stay
   // in registers through the hot loop (through memory, their three chains cost the fused pass 20 %).
   double source = 0.0, t_hi = 0.0, t_lo = limit, t_sum = 0.0;
   // New temperature of particle i after it gained the power e (W) and its source, for e dt (J). The three choices
   // (enthalpy method, the local bound's band check, sources) are compile-time flags: the loops are instantiated for
-  // each, so the hot pass carries no per-particle test of them (bench/conduction_bench: 1.81 -> 1.7x ns a contact).
+  // each, so the loops carry no per-particle test of them.
   // With the local bound, a particle whose temperature left its band is noted (its entry is refreshed after the step).
-  auto update = [&, inv_m, H, segi, segs, q](auto E, auto L, auto S, std::size_t i, double e, double& src)
+  auto update = [&, inv_m, H, q](auto E, auto L, auto S, std::size_t i, double e, double& src)
       __attribute__((always_inline)) {
     if constexpr (S()) {
       e += q[i];
       src += q[i];
     }
-    const double Tn = advance(i, e * dt, E(), T, k, H, segi, segs, inv_m);
+    const double Tn = advance(i, e * dt, E(), T, k, H, inv_m);
     T[i] = Tn;
     if constexpr (L()) {
       if (local_bound_.left_band(i, Tn)) [[unlikely]]
@@ -358,27 +406,53 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
   // One fused pass over the upper-triangular CSR rows (the hot loop; bench/ measures it per contact): row i holds
   // the links (i, j > i), so once it is done particle i has all its fluxes (rows before it pushed theirs into
   // dE[i]) and can be updated at once, while rows after it never read T_i.
+  // The full network, in blocks of rows of the links' upper-triangular CSR rows (row i: the links (i, j > i)):
+  // once a block's rows are done its particles have all their fluxes (earlier rows pushed theirs into dE), and are
+  // updated at once, while later rows never read them: exact explicit Euler in one sweep over memory. The links
+  // and the enthalpy update are the hot loops (bench/conduction_bench measures them per contact); the update's
+  // loop has no branch, so the compiler vectorises it, and a block where a particle left its segment or its
+  // temperature range is set right after.
   auto full_pass = [&](auto E, auto L, auto S) {
-    const std::uint32_t* __restrict start = csr_start_.data();
-    const std::uint32_t* __restrict cj = csr_j_.data();
-    const double* __restrict cg = csr_g_.data();
     const std::size_t n = T_.size();
+    if (E() && !unpacked_) unpack_segments();
     double src = 0.0, hi = 0.0, lo = limit, sum = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const double Ti = T[i], ki = k[i];
-      double acc = 0.0;
-      for (std::uint32_t p = start[i], end = start[i + 1]; p < end; ++p) {
-        const std::uint32_t j = cj[p];
-        const double f = cg[p] * (ki + k[j]) * (T[j] - Ti);
-        acc += f;
-        dE[j] -= f;
+    constexpr std::size_t block = 2048;
+    for (std::size_t b0 = 0; b0 < n; b0 += block) {
+      const std::size_t b1 = std::min(n, b0 + block);
+      link_fluxes(b0, b1, csr_start_.data(), csr_j_.data(), csr_g_.data(), T, k, dE);
+      if constexpr (S()) {
+        for (std::size_t i = b0; i < b1; ++i) {
+          dE[i] += q[i];
+          src += q[i];
+        }
       }
-      const double e = dE[i] + acc;
-      dE[i] = 0.0;
-      const double Tn = update(E, L, S, i, e, src);
-      hi = std::max(hi, Tn);
-      lo = std::min(lo, Tn);
-      sum += Tn;
+      if constexpr (E()) {
+        if (enthalpy_block(b0, b1, dt, limit, dE, H, T, k, inv_m, seg_lo_.data(), seg_hi_.data(), seg_T0_.data(),
+                           seg_dT_.data(), seg_k0_.data(), seg_dk_.data()) < 1.0) [[unlikely]]
+          for (std::size_t i = b0; i < b1; ++i) {
+            const double h = H[i] * inv_m[i];
+            if (!((h >= seg_lo_[i]) & (h < seg_hi_[i]))) {
+              walk_segment(i, h);
+              k[i] = seg_k0_[i] + h * seg_dk_[i];
+              T[i] = seg_T0_[i] + h * seg_dT_[i];
+            }
+            if (!(T[i] > 0.0 && T[i] < limit)) sum = std::numeric_limits<double>::quiet_NaN();  // reported below
+          }
+      } else {
+        for (std::size_t i = b0; i < b1; ++i) {
+          const double Tn = advance(i, dE[i] * dt, false, T, k, H, inv_m);
+          dE[i] = 0.0;
+          T[i] = Tn;
+          hi = std::max(hi, Tn);
+          lo = std::min(lo, Tn);
+          sum += Tn;
+        }
+      }
+      if constexpr (L()) {
+        for (std::size_t i = b0; i < b1; ++i)
+          if (local_bound_.left_band(i, T[i])) [[unlikely]]
+            moved_.push_back(static_cast<std::uint32_t>(i));
+      }
     }
     source = src, t_hi = hi, t_lo = lo, t_sum = sum;
   };
@@ -666,7 +740,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
     T_[i] = Ti;
     H_[i] = enthalpy ? Hk[e] : net_.heat_mass[i] * props_.enthalpy.enthalpy(Ti);
     k_[i] = props_.conductivity(Ti);
-    seg_[i] = static_cast<std::uint32_t>(props_.enthalpy.segment(Ti));
+    set_segment(i, static_cast<std::uint32_t>(props_.enthalpy.segment(Ti)));
   }
   // Surface losses after the conduction solve (operator splitting, as in the explicit step), each particle's
   // backward-Euler balance m h(T) = H* − Δt A q_s(T) solved by Newton from T*: g(T) = m h(T) − H* + Δt A q_s(T) is
@@ -696,7 +770,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
       H_[i] = H_star - loss;
       T_[i] = T;
       k_[i] = props_.conductivity(T);
-      seg_[i] = static_cast<std::uint32_t>(props_.enthalpy.segment(T));
+      set_segment(i, static_cast<std::uint32_t>(props_.enthalpy.segment(T)));
     }
   }
 }

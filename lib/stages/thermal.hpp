@@ -214,6 +214,7 @@ class Solver {
       if (!implicit_previous_T_.empty() && implicit_previous_T_.size() != n) a.fail("its implicit history is not the bed's");
       for (auto s : seg_)
         if (s >= segments_.size()) a.fail("an enthalpy segment out of range");
+      if (unpacked_) unpack_segments();
     }
   }
 
@@ -235,10 +236,28 @@ class Solver {
     double T_at0, dTdh;  // T = T_at0 + h dTdh on the segment
     double k_at0, dkdh;  // k = k_at0 + h dkdh: independent of T, so the two do not wait on each other
   };
-  double advance(std::size_t i, double e_dt, bool enthalpy, double* T, double* k, double* H, std::uint32_t* seg,
-                 const Segment* segs, const double* inv_m) const;
+  double advance(std::size_t i, double e_dt, bool enthalpy, double* T, double* k, double* H, const double* inv_m);
+  void walk_segment(std::size_t i, double h);  // to the segment that holds h (set_segment)
   std::vector<Segment> segments_;
   std::vector<std::uint32_t> seg_;
+  // Each particle's current segment unpacked, as structure of arrays (the full pass reads them in order, so the
+  // compiler vectorises its particle update): its bounds, T = seg_T0 + h seg_dT, k = seg_k0 + h seg_dk. Made by
+  // the first full pass (unpacked_ then true) and kept by set_segment from then on; an active region's steps,
+  // which read the table, never pay for them.
+  std::vector<double> seg_lo_, seg_hi_, seg_T0_, seg_dT_, seg_k0_, seg_dk_;
+  bool unpacked_ = false;
+  void set_segment(std::size_t i, std::uint32_t s) {
+    seg_[i] = s;
+    if (!unpacked_) return;
+    const Segment& S = segments_[s];
+    seg_lo_[i] = S.h_lo, seg_hi_[i] = S.h_hi, seg_T0_[i] = S.T_at0, seg_dT_[i] = S.dTdh, seg_k0_[i] = S.k_at0,
+    seg_dk_[i] = S.dkdh;
+  }
+  void unpack_segments() {
+    for (auto* v : {&seg_lo_, &seg_hi_, &seg_T0_, &seg_dT_, &seg_k0_, &seg_dk_}) v->resize(seg_.size());
+    unpacked_ = true;
+    for (std::size_t i = 0; i < seg_.size(); ++i) set_segment(i, seg_[i]);
+  }
   std::vector<double> inv_mass_;
   std::vector<std::uint32_t> csr_start_, csr_j_, csr_pos_;  // upper-triangular rows of the links
   std::vector<double> csr_g_;                              // g/2 per CSR entry
