@@ -222,7 +222,7 @@ void Solver::step(double dt, const std::vector<double>& Q, const Subset* active)
 }
 
 namespace {
-// The two hot loops of the explicit step are compiled twice, for x86-64-v3 (AVX2, FMA) and the baseline, and the
+// The hot loops (the explicit step's two, the implicit step's product) are compiled twice, for x86-64-v3 (AVX2, FMA) and the baseline, and the
 // loader picks one for the CPU it runs on (GCC's function multiversioning).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
 #define LPBF_HOT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
@@ -277,6 +277,27 @@ LPBF_HOT_CLONES double enthalpy_block(std::size_t b0, std::size_t b1, double dt,
     good = in ? good : 0.0;
   }
   return good;
+}
+// y = (diag(d) − L_off) x on the links' upper-triangular CSR rows (G per entry; row i pushes G x_i to its later
+// neighbours and is complete when done), returning x · y: the implicit step's matrix-free product, most of the
+// cooling's time.
+LPBF_HOT_CLONES double csr_product(std::size_t n, const std::uint32_t* __restrict start,
+                                   const std::uint32_t* __restrict cj, const double* __restrict G,
+                                   const double* __restrict d, const double* __restrict x, double* __restrict y) {
+  std::fill(y, y + n, 0.0);
+  double xy = 0.0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double xi = x[i];
+    double acc = y[i] + d[i] * xi;
+    for (std::uint32_t p = start[i], end = start[i + 1]; p < end; ++p) {
+      const std::uint32_t j = cj[p];
+      acc -= G[p] * x[j];
+      y[j] -= G[p] * xi;
+    }
+    y[i] = acc;
+    xy += xi * acc;
+  }
+  return xy;
 }
 }  // namespace
 
@@ -574,24 +595,7 @@ void LocalBound::link_changed(std::size_t l) {
 // y = (diag(d) − L_off) x on the upper-triangular link rows (G per CSR entry): row i, once done, has every
 // contribution to y_i (earlier rows pushed theirs), as in the explicit pass. Returns x · y.
 double Solver::implicit_product(const std::vector<double>& d, const double* x, double* y) const {
-  const std::size_t n = T_.size();
-  const std::uint32_t* __restrict start = csr_start_.data();
-  const std::uint32_t* __restrict cj = csr_j_.data();
-  const double* __restrict G = implicit_g_.data();
-  std::fill(y, y + n, 0.0);
-  double xy = 0.0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const double xi = x[i];
-    double acc = y[i] + d[i] * xi;
-    for (std::uint32_t p = start[i], end = start[i + 1]; p < end; ++p) {
-      const std::uint32_t j = cj[p];
-      acc -= G[p] * x[j];
-      y[j] -= G[p] * xi;
-    }
-    y[i] = acc;
-    xy += xi * acc;
-  }
-  return xy;
+  return csr_product(T_.size(), csr_start_.data(), csr_j_.data(), implicit_g_.data(), d.data(), x, y);
 }
 
 namespace {
@@ -715,7 +719,7 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
     double change = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       const auto e = static_cast<Eigen::Index>(i);
-      const double Ti = enthalpy ? props_.enthalpy.temperature(Hnext[e] / net_.heat_mass[i])
+      const double Ti = enthalpy ? props_.enthalpy.temperature_near(Hnext[e] / net_.heat_mass[i], Tk[e])
                                  : Tk[e] + (Hnext[e] - Hk[e]) / C[e];
       change = std::max(change, std::abs(Ti - Tstar[e]) - solve_error[e]);
       Tk[e] = Ti;
