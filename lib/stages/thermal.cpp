@@ -222,8 +222,11 @@ void Solver::step(double dt, const std::vector<double>& Q, const Subset* active)
 }
 
 namespace {
-// The hot loops (the explicit step's two, the implicit step's product) are compiled twice, for x86-64-v3 (AVX2, FMA) and the baseline, and the
-// loader picks one for the CPU it runs on (GCC's function multiversioning).
+// The hot loops (the explicit step's two, the implicit step's product) are compiled twice, for x86-64-v3 (AVX2,
+// FMA) and the baseline, and the loader picks one for the CPU it runs on (GCC's function multiversioning). Unlike
+// the DEM's contact law (AVX2 without FMA, deposit_dem.cpp) these take FMA: without it the update costs 1.26 ns a
+// contact on the cache-resident bed, not 1.17, and the LIGGGHTS scene 1.42, not 1.21 (docs/benchmarks/scan.md).
+// The price: a CPU without FMA rounds differently (the print's cooled layer 6: its hottest particle by 3e-5 K).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__SANITIZE_ADDRESS__)
 #define LPBF_HOT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
