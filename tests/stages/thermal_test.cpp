@@ -2,7 +2,8 @@
 // two particles relax as the exact exponential; a simple-cubic slab conducts k = G/d; a particle heated at
 // constant power holds in the melting range for m(L + c ΔT_m)/P; apparent heat capacity loses the latent heat
 // when one step crosses the melting range; the energy ledger closes for explicit and implicit runs; a step
-// above the explicit bound is refused; a diverging run throws.
+// above the explicit bound is refused; a diverging run throws; the blocked, vectorised explicit pass is plain
+// explicit Euler.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -393,4 +394,67 @@ TEST(Thermal, local_explicit_bound_is_the_positivity_condition_at_each_particles
         for (int i = 0; i < 20000; ++i) s.step(s.stable_time_step(), Q);
       },
       Error);
+}
+
+// The explicit full pass runs in blocks of rows with a vectorised particle update (Solver::step_explicit): it must
+// be plain explicit Euler. Held against a reference written out here (every flux from the temperatures at the
+// start of the step, then every enthalpy, T from the enthalpy table, k from the property table) on a random
+// network of 5,000 particles, links reaching 3,000 indices either way (across the 2,048-row blocks), 300–2,000 K
+// at the start (many particles cross segments and the melting range), with and without sources and the local
+// bound. A row reading a neighbour already updated would be off by ~dt·flux/C (kelvins); round-off is ~1e-12 K.
+TEST(Thermal, the_blocked_explicit_pass_is_plain_explicit_euler) {
+  const std::size_t n = 5000;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  Network net;
+  net.heat_mass.resize(n);
+  for (auto& m : net.heat_mass) m = (0.5 + u(rng)) * 1e-9;
+  for (std::size_t i = 0; i < n; ++i)
+    for (int c = 0; c < 4; ++c) {
+      const auto j = static_cast<std::size_t>(u(rng) * n);
+      if (j != i && (j > i ? j - i : i - j) <= 3000) net.add_link(std::uint32_t(i), std::uint32_t(j), (0.5 + u(rng)) * 1e-6);
+    }
+  const auto props = make_properties([](double T) { return 10.0 + 0.01 * T; }, [](double T) { return 450.0 + 0.1 * T; },
+                                     steel, 200.0, 12000.0, 1.0);
+  std::vector<double> T0(n), Q(n, 0.0);
+  for (auto& T : T0) T = 300.0 + 1700.0 * u(rng);
+  for (auto& q : Q) q = u(rng) < 0.1 ? 2e-3 * u(rng) : 0.0;
+  for (const bool sources : {false, true})
+    for (const bool local : {false, true}) {
+      SolverOptions o;
+      o.local_bound = local;
+      Solver solver(net, props, T0, o);
+      const double dt = 0.5 * solver.stable_time_step();
+      std::vector<double> T = T0, H(n), k(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        H[i] = net.heat_mass[i] * props.enthalpy.enthalpy(T[i]);
+        k[i] = props.conductivity(T[i]);
+      }
+      const std::vector<double> none;
+      for (int step = 0; step < 20; ++step) {
+        solver.step(dt, sources ? Q : none);
+        std::vector<double> e(n, 0.0);
+        for (std::size_t l = 0; l < net.links(); ++l) {
+          const auto i = net.li[l], j = net.lj[l];
+          const double f = net.g[l] * 0.5 * (k[i] + k[j]) * (T[j] - T[i]);
+          e[i] += f;
+          e[j] -= f;
+        }
+        for (std::size_t i = 0; i < n; ++i) {
+          H[i] += (e[i] + (sources ? Q[i] : 0.0)) * dt;
+          T[i] = props.enthalpy.temperature(H[i] / net.heat_mass[i]);
+          k[i] = props.conductivity(T[i]);
+        }
+      }
+      double worst = 0.0, moved = 0.0;
+      for (std::size_t i = 0; i < n; ++i) {
+        worst = std::max(worst, std::abs(solver.temperature()[i] - T[i]));
+        moved = std::max(moved, std::abs(T[i] - T0[i]));
+      }
+      std::printf("blocked pass (sources %d, local bound %d): 20 steps, largest change %.1f K, largest deviation from "
+                  "the reference %.2e K\n",
+                  int(sources), int(local), moved, worst);
+      EXPECT_LT(worst, 1e-8) << sources << local;
+      EXPECT_GT(moved, 10.0);  // the steps moved the bed: the comparison is not between two unchanged beds
+    }
 }
