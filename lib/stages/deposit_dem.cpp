@@ -634,6 +634,13 @@ class Sediment {
     }
   }
 
+  // Whether a sleeper's partner j (an entry's j with its image code) is frozen with it: another sleeper, or the
+  // fixed floor. Such a pair exerts no force and keeps its spring.
+  bool frozen_with(std::uint32_t coded_j) const {
+    const std::uint32_t j = coded_j & index_mask;
+    return j >= n_ || calm_[j] == asleep_mark;
+  }
+
   // A contact of i and j (j may be the fixed floor) whose bodies move apart or together faster than the wake speed:
   // a sleeper among them wakes (from the next step on, with all its pairs).
   void wake(std::uint32_t i, std::uint32_t j) {
@@ -658,8 +665,7 @@ class Sediment {
       const bool sleeper = calm_[i] == asleep_mark;
       for (std::uint32_t q = offset_[i]; q < offset_[i + 1]; ++q) {
         Entry& e = entries_[q];
-        const std::uint32_t j = e.j & index_mask;
-        if (sleeper && (j >= n_ || calm_[j] == asleep_mark)) continue;  // frozen together: left out, spring kept
+        if (sleeper && frozen_with(e.j)) continue;  // left out, spring kept
         double d[3];
         if (reach_term(pi, e.j, near_skin_, d) > 0.0) {
           // A spring is nonzero only for a pair that touched at the last step (it is cleared when they part).
@@ -689,11 +695,10 @@ class Sediment {
     b.n = 0;
     Near* near = near_.data();
     const Pos* pos = pos_.data();
-    const std::uint8_t* calm = calm_.data();
     for (std::size_t i = 0; i < n_; ++i) {
       const Pos& pi = pos[i];
       const std::uint32_t end = near_offset_[i + 1];
-      const bool sleeper = calm[i] == asleep_mark;
+      const bool sleeper = calm_[i] == asleep_mark;
       int k = b.n;
       for (std::uint32_t m = near_offset_[i]; m < end; ++m) {
         if (k == Batch::capacity) {
@@ -702,10 +707,7 @@ class Sediment {
           k = 0;
         }
         Near& nm = near[m];
-        if (sleeper) {  // two sleepers (or a sleeper and the floor) are frozen together: no force, springs kept
-          const std::uint32_t j = nm.j & index_mask;
-          if (j >= n_ || calm[j] == asleep_mark) continue;
-        }
+        if (sleeper && frozen_with(nm.j)) continue;  // no force, spring kept
         double d[3];
         const double h = reach_term(pi, nm.j, 0.0, d);  // > 0: overlap δ = h / (r_i + r_j + |d|)
         b.i[k] = std::uint32_t(i), b.q[k] = m;

@@ -333,7 +333,6 @@ LPBF_HOT_CLONES double csr_product(std::size_t n, const std::uint32_t* __restric
   return S.T_at0 + h * S.dTdh;
 }
 
-
 // Surface losses of the explicit step: one backward-Euler Newton step of C dT/dt = -A q(T) per exposed particle from
 // the updated temperature, stable for the stiff evaporation term and without the lag of a loss taken at the start of
 // the step (which lets a fast-heating particle overshoot). Extends the step's temperature range (hi, lo, sum).
@@ -427,9 +426,6 @@ void Solver::step_explicit(double dt, const std::vector<double>& Q, const Subset
     }
     source = src, t_hi = hi, t_lo = lo, t_sum = sum;
   };
-  // One fused pass over the upper-triangular CSR rows (the hot loop; bench/ measures it per contact): row i holds
-  // the links (i, j > i), so once it is done particle i has all its fluxes (rows before it pushed theirs into
-  // dE[i]) and can be updated at once, while rows after it never read T_i.
   // The full network, in blocks of rows of the links' upper-triangular CSR rows (row i: the links (i, j > i)):
   // once a block's rows are done its particles have all their fluxes (earlier rows pushed theirs into dE), and are
   // updated at once, while later rows never read them: exact explicit Euler in one sweep over memory. The links
