@@ -1190,7 +1190,13 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
         active->update(c, exposing, solver.temperature(), p0.temperature, receivers,
                        [&](std::uint32_t i) { return solver.particle_time_step(i); }, bound);
       }
-      if (!bound_by_subset) break;
+      if (!bound_by_subset) {
+        // The far part's catch-up above moved its particles, which can lower the local bound: sized again to it.
+        const double now = solver.stable_time_step();
+        if (dt <= now * (1.0 + 1e-12) || !(now < bound)) break;
+        bound = now;
+        continue;
+      }
       subset_bound = solver.stable_time_step(active->subset());
       if (dt <= subset_bound * (1.0 + 1e-12) || !(subset_bound < bound)) break;
       bound = subset_bound;
