@@ -46,6 +46,12 @@ int main(int argc, char** argv) {
                     "Local error bound of an implicit step (0: steps limited by --max-step-change only)");
   app.add_option("--max-step-growth", max_step_growth, "With --step-error: steps grow by at most this factor")
       ->capture_default_str();
+  stages::LumpOptions lump;
+  cli::add_quantity(app, "--lump-cell", lump.cell, units::length,
+                    "Lump the cold powder and plate away from the part into cubic cells of this edge, one unknown "
+                    "each (0: none; docs/benchmarks/cooling.md)");
+  cli::add_quantity(app, "--lump-tolerance", lump.tolerance, units::temperature,
+                    "Lump only cells whose particles' temperatures lie within this of each other");
   cli::ThermalOptions thermal_options;
   thermal_options.declare(app);
   cli::add_resume_flag(app, resume, "between two time steps");
@@ -86,6 +92,11 @@ int main(int argc, char** argv) {
     o.step_error = step_error;
     o.scheme = scheme == "explicit" ? thermal::Scheme::explicit_euler : thermal::Scheme::implicit_euler;
     o.time_step = time_step;
+    if (lump.cell < 0.0) throw UsageError("--lump-cell must be >= 0");
+    if (lump.tolerance < 0.0) throw UsageError("--lump-tolerance must be >= 0");
+    if (lump.cell > 0.0 && o.scheme != thermal::Scheme::implicit_euler)
+      throw UsageError("--lump-cell needs --scheme implicit (the lumped far field is a part of the implicit solve)");
+    o.lump = lump;
     // Cooling takes few (growing) steps: observe every step unless told otherwise.
     o.observe_every = observe_every > 0.0 ? observe_every : 1e-12;
 
@@ -143,7 +154,10 @@ int main(int argc, char** argv) {
                      {"cg_iterations", w.cg_iterations},
                      {"unconverged_steps", w.unconverged_steps},
                      {"worst_unconverged_change_K", w.worst_unconverged_change},
-                     {"cg_iterations_per_step", w.steps > 0 ? double(w.cg_iterations) / double(w.steps) : 0.0}};
+                     {"cg_iterations_per_step", w.steps > 0 ? double(w.cg_iterations) / double(w.steps) : 0.0},
+                     {"unknowns", res.implicit_unknowns}};
+    r["lumped"] = {{"cell_m", lump.cell}, {"tolerance_K", lump.tolerance}, {"groups", res.lumped_groups},
+                   {"particles", res.lumped_particles}};
     std::ostringstream msg;
     msg.precision(4);
     msg << res.bed.particles.size() << " particles cooled for " << res.simulated_time << " s in " << res.steps

@@ -1005,6 +1005,14 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   thermal::Solver solver(bn.network, material.properties, p0.temperature, solver_options(o, material, res.warnings));
   const auto& melt = material.properties.melt();
   res.links = bn.network.links();
+  if (o.lump.cell > 0.0) {
+    if (!o.laser_off || o.scheme != thermal::Scheme::implicit_euler)
+      throw UsageError("the far field is lumped in an implicit cooling only (lpbf-cool --scheme implicit)");
+    const thermal::Lumping lumping = lump_far_field(bed, bn, o.lump);
+    solver.set_lumping(lumping);
+    res.lumped_groups = lumping.groups;
+    res.lumped_particles = lumped_particles(lumping);
+  }
   res.porosity = source.porosity();
   res.extinction = source.extinction();
   res.optical_thickness = source.optical_thickness();
@@ -1257,6 +1265,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   res.simulated_time = t_stop > 0.0 ? t_stop : t;
   res.integration_wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   res.implicit = solver.implicit_work();
+  res.implicit_unknowns = solver.implicit_unknowns();
   if (o.progress) o.progress(t_end, t_end);
 
   // --- the result

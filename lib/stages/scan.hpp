@@ -28,6 +28,7 @@
 #include "physics/material.hpp"
 #include "stages/checkpointing.hpp"
 #include "stages/heat_source.hpp"
+#include "stages/lumping.hpp"
 #include "stages/melt_pool.hpp"
 #include "stages/thermal.hpp"
 
@@ -127,6 +128,7 @@ struct ScanOptions {
   double source_heating_per_step = 50.0;  // K: ... steps beyond the table bound's that heat no particle by more than this
   double step_error = 0.0;        // K: local error bound of an implicit cooling step (0: change-limited only)
   double max_step_growth = 2.0;   // with step_error: a cooling step grows by at most this factor
+  LumpOptions lump;               // the cooling's far field lumped into cells (implicit cooling only; lumping.hpp)
   std::vector<Vec3> probes;
   double observe_every = 0.0;           // s between observable samples; 0: 1/400 of the scan
   double snapshot_every = 0.0;          // s; 0: none
@@ -204,6 +206,8 @@ struct ScanResult {
   std::size_t active_rebuilds = 0;    // of the active region's subsets
   double integration_wall_time = 0.0;  // s, the time loop only
   thermal::Solver::ImplicitWork implicit;  // the implicit steps' passes and CG iterations (cooling)
+  std::size_t implicit_unknowns = 0;       // the implicit solve's unknowns: particles, fewer where lumped
+  std::size_t lumped_groups = 0, lumped_particles = 0;
   std::vector<std::size_t> probe_particles;
   double simulated_time = 0.0;     // s, integrated in all
   bool reached_stop_temperature = false;  // laser_off with stop_temperature: reached before max_time

@@ -591,10 +591,106 @@ void LocalBound::link_changed(std::size_t l) {
   refresh(net_->lj[l]);
 }
 
-// y = (diag(d) − L_off) x on the upper-triangular link rows (G per CSR entry): row i, once done, has every
-// contribution to y_i (earlier rows pushed theirs), as in the explicit pass. Returns x · y.
+// y = (diag(d) − L_off) x on the upper-triangular rows between the implicit step's unknowns (G per CSR entry):
+// row u, once done, has every contribution to y_u (earlier rows pushed theirs), as in the explicit pass. Returns x · y.
 double Solver::implicit_product(const std::vector<double>& d, const double* x, double* y) const {
-  return csr_product(T_.size(), csr_start_.data(), csr_j_.data(), implicit_g_.data(), d.data(), x, y);
+  return csr_product(nodes_.size, nodes_.csr_start.data(), nodes_.csr_j.data(), implicit_g_.data(), d.data(), x, y);
+}
+
+void Solver::set_lumping(const Lumping& lumping) {
+  Nodes N = make_nodes(lumping);
+  // A group's members take its one temperature: their specific enthalpy is the group's (the energy unchanged).
+  for (std::size_t u = 0; u < N.size; ++u) {
+    if (N.start[u + 1] - N.start[u] < 2) continue;
+    double h = 0.0;
+    for (auto p = N.start[u]; p < N.start[u + 1]; ++p) h += H_[N.member[p]];
+    h /= N.mass[u];
+    const double T = props_.enthalpy.temperature(h);
+    for (auto p = N.start[u]; p < N.start[u + 1]; ++p) {
+      const auto i = N.member[p];
+      H_[i] = net_.heat_mass[i] * h;
+      T_[i] = T;
+      k_[i] = props_.conductivity(T);
+      set_segment(i, static_cast<std::uint32_t>(props_.enthalpy.segment(T)));
+    }
+  }
+  nodes_ = std::move(N);
+  implicit_previous_T_.clear();
+  implicit_previous_dt_ = 0.0;
+}
+
+Solver::Nodes Solver::make_nodes(const Lumping& lumping) const {
+  const std::size_t n = T_.size(), nl = net_.links();
+  const bool lumped = !lumping.group.empty();
+  if (lumped && (lumping.group.size() != n || lumping.link_weight.size() != nl))
+    throw Error("thermal solver: the lumping does not fit the network (" + std::to_string(lumping.group.size()) +
+                " particles, " + std::to_string(lumping.link_weight.size()) + " links)");
+  Nodes N;
+  // Unknowns in the order of their first particle (without lumping: the particles, in order).
+  N.of.resize(n);
+  std::vector<std::uint32_t> group_node(lumping.groups, Nodes::none);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::int32_t g = lumped ? lumping.group[i] : -1;
+    if (g >= 0 && static_cast<std::size_t>(g) >= lumping.groups) throw Error("thermal solver: a lumping group out of range");
+    if (g < 0) {
+      N.of[i] = static_cast<std::uint32_t>(N.size++);
+    } else {
+      if (group_node[static_cast<std::size_t>(g)] == Nodes::none) group_node[static_cast<std::size_t>(g)] = static_cast<std::uint32_t>(N.size++);
+      N.of[i] = group_node[static_cast<std::size_t>(g)];
+    }
+  }
+  N.start.assign(N.size + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) ++N.start[N.of[i] + 1];
+  for (std::size_t u = 0; u < N.size; ++u) N.start[u + 1] += N.start[u];
+  N.member.resize(n);
+  N.mass.assign(N.size, 0.0);
+  {
+    std::vector<std::uint32_t> fill(N.start.begin(), N.start.end() - 1);
+    for (std::size_t i = 0; i < n; ++i) {
+      N.member[fill[N.of[i]]++] = static_cast<std::uint32_t>(i);
+      N.mass[N.of[i]] += net_.heat_mass[i];
+    }
+  }
+  // One CSR entry per link between two particles' own unknowns (as the explicit pass's rows), one per pair of
+  // unknowns where a group takes part (its links summed into it).
+  std::vector<std::uint32_t> row, col;
+  N.link_entry.assign(nl, Nodes::none);
+  N.link_weight.assign(nl, 1.0);
+  std::unordered_map<std::uint64_t, std::uint32_t> pair_entry;
+  for (std::size_t l = 0; l < nl; ++l) {
+    const std::uint32_t a = std::min(N.of[net_.li[l]], N.of[net_.lj[l]]), b = std::max(N.of[net_.li[l]], N.of[net_.lj[l]]);
+    if (a == b) continue;
+    const bool single = N.start[a + 1] - N.start[a] == 1 && N.start[b + 1] - N.start[b] == 1;
+    if (!single) {
+      const double w = lumping.link_weight[l];
+      if (!(w >= 0.0) || !std::isfinite(w)) throw Error("thermal solver: a lumped link's weight is not a finite w >= 0");
+      N.link_weight[l] = w;
+      const auto [it, added] = pair_entry.try_emplace((static_cast<std::uint64_t>(a) << 32) | b,
+                                                      static_cast<std::uint32_t>(row.size()));
+      N.link_entry[l] = it->second;
+      if (!added) continue;
+    } else {
+      N.link_entry[l] = static_cast<std::uint32_t>(row.size());
+    }
+    row.push_back(a);
+    col.push_back(b);
+  }
+  // Entries in row order (stable: within a row, in the order of their first link).
+  N.csr_start.assign(N.size + 1, 0);
+  for (auto a : row) ++N.csr_start[a + 1];
+  for (std::size_t u = 0; u < N.size; ++u) N.csr_start[u + 1] += N.csr_start[u];
+  std::vector<std::uint32_t> position(row.size());
+  {
+    std::vector<std::uint32_t> fill(N.csr_start.begin(), N.csr_start.end() - 1);
+    N.csr_j.resize(row.size());
+    for (std::size_t e = 0; e < row.size(); ++e) {
+      position[e] = fill[row[e]]++;
+      N.csr_j[position[e]] = col[e];
+    }
+  }
+  for (auto& e : N.link_entry)
+    if (e != Nodes::none) e = position[e];
+  return N;
 }
 
 namespace {
@@ -643,59 +739,82 @@ long jacobi_cg(Product&& product, const std::vector<double>& d, const Eigen::Vec
 }  // namespace
 
 void Solver::step_implicit(double dt, const std::vector<double>& Q) {
-  const std::size_t n = T_.size();
-  // Off-diagonal conductances lagged at T^n, on the links' CSR rows; baths on the diagonal.
-  implicit_g_.resize(net_.links());
-  Eigen::VectorXd gsum = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
-  Eigen::VectorXd bath_rhs = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
+  if (nodes_.size == 0) nodes_ = make_nodes({});  // one unknown per particle
+  const Nodes& N = nodes_;
+  const std::size_t n = T_.size(), m = N.size;
+  const auto M = static_cast<Eigen::Index>(m);
+  auto single = [&](std::size_t u) { return N.start[u + 1] - N.start[u] == 1; };
+  // Off-diagonal conductances lagged at T^n, on the unknowns' CSR rows; baths on the diagonal.
+  implicit_g_.assign(N.csr_j.size(), 0.0);
+  Eigen::VectorXd gsum = Eigen::VectorXd::Zero(M);
+  Eigen::VectorXd bath_rhs = Eigen::VectorXd::Zero(M);
   std::vector<double> Gb(net_.bath_particle.size());
   for (std::size_t l = 0; l < net_.links(); ++l) {
+    const auto e = N.link_entry[l];
+    if (e == Nodes::none) continue;
     const auto i = net_.li[l], j = net_.lj[l];
-    const double G = net_.g[l] * 0.5 * (k_[i] + k_[j]);
-    implicit_g_[csr_pos_[l]] = G;
-    gsum[i] += G;
-    gsum[j] += G;
+    const double G = N.link_weight[l] * net_.g[l] * 0.5 * (k_[i] + k_[j]);
+    implicit_g_[e] += G;
+    gsum[N.of[i]] += G;
+    gsum[N.of[j]] += G;
   }
   for (std::size_t b = 0; b < net_.bath_particle.size(); ++b) {
     const auto i = net_.bath_particle[b];
     Gb[b] = net_.bath_g[b] * k_[i] + net_.bath_h[b];
-    gsum[i] += Gb[b];
-    bath_rhs[i] += Gb[b] * net_.bath_temperature[b];
+    gsum[N.of[i]] += Gb[b];
+    bath_rhs[N.of[i]] += Gb[b] * net_.bath_temperature[b];
   }
-  Eigen::VectorXd Tn = Eigen::Map<const Eigen::VectorXd>(T_.data(), static_cast<Eigen::Index>(n));
-  Eigen::VectorXd Hn = Eigen::Map<const Eigen::VectorXd>(H_.data(), static_cast<Eigen::Index>(n));
-  Eigen::VectorXd q = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(n));
-  if (!Q.empty()) q = Eigen::Map<const Eigen::VectorXd>(Q.data(), static_cast<Eigen::Index>(n));
+  // Each unknown's start: a group's enthalpy is its members' sum, its temperature their mass-weighted mean.
+  Eigen::VectorXd Tn(M), Hn(M), q = Eigen::VectorXd::Zero(M);
+  for (std::size_t u = 0; u < m; ++u) {
+    const auto e = static_cast<Eigen::Index>(u);
+    if (single(u)) {
+      const auto i = N.member[N.start[u]];
+      Tn[e] = T_[i], Hn[e] = H_[i];
+      continue;
+    }
+    double h = 0.0, mT = 0.0;
+    for (auto p = N.start[u]; p < N.start[u + 1]; ++p) {
+      const auto i = N.member[p];
+      h += H_[i];
+      mT += net_.heat_mass[i] * T_[i];
+    }
+    Hn[e] = h, Tn[e] = mT / N.mass[u];
+  }
+  if (!Q.empty())
+    for (std::size_t i = 0; i < n; ++i) q[N.of[i]] += Q[i];
   if (!q.allFinite()) diverged(0, 0.0, Q);  // names the source (the solve would only fail to converge)
   // Iterate: (C^k/dt + L) T* = C^k T^k/dt - (H^k - H^n)/dt + Q + G_b T_b, then the enthalpy from the fluxes of
   // T*: H^{k+1} = H^n + dt (Q + G_b (T_b - T*) - L T*). That equals H^k + C^k (T* - T^k) when the solve is exact;
   // written with the fluxes, Σ H^{k+1} - Σ H^n = dt (Σ Q - Σ_b G_b (T*_i - T_b)) holds to round-off whatever the
   // solve's residual (L's rows sum to zero), so the ledger closes exactly and the residual only moves T* by
-  // about r / (C/dt + G).
-  Eigen::VectorXd Tk = Tn, Hk = Hn, Tstar = Tn, C(static_cast<Eigen::Index>(n));
+  // about r / (C/dt + G). A group's C is its members' sum; its enthalpy change is shared per kg, and its
+  // temperature is its members' mass-weighted mean.
+  Eigen::VectorXd Tk = Tn, Hk = Hn, Tstar = Tn, C(M);
+  std::vector<double> Tm = T_;  // the members' temperatures at pass k
   const bool enthalpy = opt_.latent == Latent::enthalpy;
   const int passes = enthalpy ? opt_.max_iterations : 1;
   // The first solve starts from the temperatures extrapolated along the last step (T^n + dt (T^n − T^{n−1})/dt_prev):
   // on a cooling bed a closer start than T^n, so CG needs fewer iterations to the same residual.
   Eigen::VectorXd first_guess = Tn;
-  if (implicit_previous_dt_ > 0.0 && implicit_previous_T_.size() == n)
+  if (implicit_previous_dt_ > 0.0 && implicit_previous_T_.size() == m)
     first_guess += (dt / implicit_previous_dt_) *
-                   (Tn - Eigen::Map<const Eigen::VectorXd>(implicit_previous_T_.data(), static_cast<Eigen::Index>(n)));
-  implicit_previous_T_ = T_;
+                   (Tn - Eigen::Map<const Eigen::VectorXd>(implicit_previous_T_.data(), M));
+  implicit_previous_T_.assign(Tn.data(), Tn.data() + m);
   implicit_previous_dt_ = dt;
   ++work_.steps;
-  std::vector<double> diagonal(n);  // C/dt + ΣG of the pass
-  Eigen::VectorXd AT(static_cast<Eigen::Index>(n));
+  std::vector<double> diagonal(m);  // C/dt + ΣG of the pass
+  Eigen::VectorXd AT(M);
+  auto slope = [&](double T) { return enthalpy ? props_.enthalpy.slope(T) : props_.apparent_specific_heat(T); };
   for (int pass = 0; pass < passes; ++pass) {
-    for (std::size_t i = 0; i < n; ++i) {
-      const double m = net_.heat_mass[i];
-      C[static_cast<Eigen::Index>(i)] =
-          m * (enthalpy ? props_.enthalpy.slope(Tk[static_cast<Eigen::Index>(i)])
-                        : props_.apparent_specific_heat(Tk[static_cast<Eigen::Index>(i)]));
+    for (std::size_t u = 0; u < m; ++u) {
+      double c = 0.0;
+      for (auto p = N.start[u]; p < N.start[u + 1]; ++p) c += net_.heat_mass[N.member[p]] * slope(Tm[N.member[p]]);
+      C[static_cast<Eigen::Index>(u)] = c;
     }
-    for (std::size_t i = 0; i < n; ++i) {
-      const auto e = static_cast<Eigen::Index>(i);
-      diagonal[i] = C[e] / dt + gsum[e];
+    for (std::size_t u = 0; u < m; ++u) {
+      const auto e = static_cast<Eigen::Index>(u);
+      diagonal[u] = C[e] / dt + gsum[e];
     }
     Eigen::VectorXd rhs = (C.array() * Tk.array()).matrix() / dt - (Hk - Hn) / dt + q + bath_rhs;
     // To the relative residual asked for, then tighter (from where it stopped) until the residual moves no
@@ -716,12 +835,26 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
     // Converged when the linearisation moves no temperature by more than the tolerance beyond what the solve's
     // residual r moves it (dt |r_i| / C_i: the flux-booked enthalpy differs from the linear one by dt r).
     double change = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      const auto e = static_cast<Eigen::Index>(i);
-      const double Ti = enthalpy ? props_.enthalpy.temperature_near(Hnext[e] / net_.heat_mass[i], Tk[e])
-                                 : Tk[e] + (Hnext[e] - Hk[e]) / C[e];
-      change = std::max(change, std::abs(Ti - Tstar[e]) - solve_error[e]);
-      Tk[e] = Ti;
+    for (std::size_t u = 0; u < m; ++u) {
+      const auto e = static_cast<Eigen::Index>(u);
+      double Tu;
+      if (single(u)) {
+        const auto i = N.member[N.start[u]];
+        Tu = enthalpy ? props_.enthalpy.temperature_near(Hnext[e] / net_.heat_mass[i], Tk[e])
+                      : Tk[e] + (Hnext[e] - Hk[e]) / C[e];
+        Tm[i] = Tu;
+      } else {
+        const double dh = (Hnext[e] - Hn[e]) / N.mass[u], dT = (Hnext[e] - Hk[e]) / C[e];
+        double mT = 0.0;
+        for (auto p = N.start[u]; p < N.start[u + 1]; ++p) {
+          const auto i = N.member[p];
+          Tm[i] = enthalpy ? props_.enthalpy.temperature_near(H_[i] / net_.heat_mass[i] + dh, Tm[i]) : Tm[i] + dT;
+          mT += net_.heat_mass[i] * Tm[i];
+        }
+        Tu = mT / N.mass[u];
+      }
+      change = std::max(change, std::abs(Tu - Tstar[e]) - solve_error[e]);
+      Tk[e] = Tu;
     }
     Hk = Hnext;
     if (change < opt_.iteration_tolerance) break;
@@ -731,19 +864,21 @@ void Solver::step_implicit(double dt, const std::vector<double>& Q) {
     }
   }
   // Energy booked with the solved T*: Σ(H^{n+1} - H^n) = dt (Σ Q - Σ_b G_b (T*_i - T_b)) to round-off.
-  for (std::size_t b = 0; b < net_.bath_particle.size(); ++b) {
-    const auto i = static_cast<Eigen::Index>(net_.bath_particle[b]);
-    loss_ += dt * Gb[b] * (Tstar[i] - net_.bath_temperature[b]);
-  }
+  for (std::size_t b = 0; b < net_.bath_particle.size(); ++b)
+    loss_ += dt * Gb[b] * (Tstar[static_cast<Eigen::Index>(N.of[net_.bath_particle[b]])] - net_.bath_temperature[b]);
   source_ += dt * q.sum();
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto e = static_cast<Eigen::Index>(i);
-    const double Ti = Tk[e];
-    if (!(Ti > 0.0 && Ti < opt_.divergence_temperature)) diverged(i, Ti, Q);
-    T_[i] = Ti;
-    H_[i] = enthalpy ? Hk[e] : net_.heat_mass[i] * props_.enthalpy.enthalpy(Ti);
-    k_[i] = props_.conductivity(Ti);
-    set_segment(i, static_cast<std::uint32_t>(props_.enthalpy.segment(Ti)));
+  for (std::size_t u = 0; u < m; ++u) {
+    const auto e = static_cast<Eigen::Index>(u);
+    const double dh = (Hk[e] - Hn[e]) / N.mass[u];
+    for (auto p = N.start[u]; p < N.start[u + 1]; ++p) {
+      const auto i = N.member[p];
+      const double Ti = Tm[i];
+      if (!(Ti > 0.0 && Ti < opt_.divergence_temperature)) diverged(i, Ti, Q);
+      T_[i] = Ti;
+      H_[i] = !enthalpy ? net_.heat_mass[i] * props_.enthalpy.enthalpy(Ti) : single(u) ? Hk[e] : H_[i] + net_.heat_mass[i] * dh;
+      k_[i] = props_.conductivity(Ti);
+      set_segment(i, static_cast<std::uint32_t>(props_.enthalpy.segment(Ti)));
+    }
   }
   // Surface losses after the conduction solve (operator splitting, as in the explicit step), each particle's
   // backward-Euler balance m h(T) = H* − Δt A q_s(T) solved by Newton from T*: g(T) = m h(T) − H* + Δt A q_s(T) is

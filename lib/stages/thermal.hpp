@@ -146,6 +146,18 @@ class LocalBound {
   std::vector<double> Tref_, khi_, clo_, bath_g_, bath_h_, tree_;
 };
 
+// The implicit step's far field lumped (lpbf-cool: the cold powder and plate away from the part, Solver::set_lumping).
+// The particles of a group share one unknown in the solve, whose heat capacity is the sum of theirs; a link between
+// two unknowns conducts w G with w = ℓ·L/|L|² (ℓ the link's branch, L the difference of the two unknowns'
+// centroids; at least 0): under a uniform gradient along L the lumped link carries the flux the particle link
+// carries (the affine estimate), so the coarse cells keep the conductivity; links inside a group drop out. A step's
+// enthalpy change of a group is shared by its members per kg, so the energy is exact.
+struct Lumping {
+  std::vector<std::int32_t> group;  // per particle: its group (0 .. groups-1), or -1 (its own unknown)
+  std::vector<double> link_weight;  // per link: w; 1 where both ends are their own unknowns
+  std::size_t groups = 0;
+};
+
 class Solver {
  public:
   Solver(const Network& network, const Properties& properties, std::vector<double> initial_temperature,
@@ -168,6 +180,11 @@ class Solver {
   // Advances by dt with sources Q (W per particle; empty: none). Throws lpbf::UsageError for an explicit dt
   // above the stability bound, lpbf::Error on divergence. `active` (explicit only) restricts the update.
   void step(double dt, const std::vector<double>& Q, const Subset* active = nullptr);
+  // The implicit steps' unknowns from here on (Lumping above; empty: one per particle). Throws lpbf::Error for a
+  // lumping that does not fit the network.
+  void set_lumping(const Lumping& lumping);
+  // The implicit step's unknowns: the particles, or fewer once lumped.
+  std::size_t implicit_unknowns() const { return nodes_.size ? nodes_.size : T_.size(); }
   // After the network's g or heat_mass changed: refreshes the cached bound (O(links)).
   void network_changed();
   // After one link's g changed from old_g (a bond formed): updates the bound locally (O(1)).
@@ -211,7 +228,8 @@ class Solver {
       for (std::size_t size : {T_.size(), H_.size(), k_.size(), dE_.size(), gsum_.size(), seg_.size()})
         if (size != n) a.fail("its solver holds " + std::to_string(size) + " particles, the bed " + std::to_string(n));
       if (csr_g_.size() != net_.links()) a.fail("its solver's links are not the bed's");
-      if (!implicit_previous_T_.empty() && implicit_previous_T_.size() != n) a.fail("its implicit history is not the bed's");
+      if (!implicit_previous_T_.empty() && implicit_previous_T_.size() != implicit_unknowns())
+        a.fail("its implicit history is not the bed's");
       for (auto s : seg_)
         if (s >= segments_.size()) a.fail("an enthalpy segment out of range");
       if (unpacked_) unpack_segments();
@@ -268,8 +286,21 @@ class Solver {
   // product; and the last step's start temperatures and length (CG starts from their linear extrapolation).
   std::vector<double> implicit_g_;
   double implicit_product(const std::vector<double>& d, const double* x, double* y) const;
-  std::vector<double> implicit_previous_T_;
+  std::vector<double> implicit_previous_T_;  // per unknown
   double implicit_previous_dt_ = 0.0;
+  // The implicit step's unknowns (set_lumping): particles, or lumped groups of them.
+  struct Nodes {
+    std::size_t size = 0;
+    std::vector<std::uint32_t> start, member;  // unknown u: its particles member[start[u] .. start[u+1])
+    std::vector<std::uint32_t> of;             // per particle: its unknown
+    std::vector<double> mass;                  // per unknown, kg
+    std::vector<std::uint32_t> csr_start, csr_j;  // upper-triangular rows between unknowns
+    std::vector<std::uint32_t> link_entry;        // per link: its CSR entry, or none (inside a group)
+    std::vector<double> link_weight;
+    static constexpr std::uint32_t none = 0xffffffffu;
+  };
+  Nodes nodes_;
+  Nodes make_nodes(const Lumping& lumping) const;  // throws lpbf::Error for a lumping that does not fit
   // Surface loss of one exposed particle over dt, linearised backward in time (stable for the stiff
   // evaporation term: q / (1 + dt A q'/C)); books radiation_ and evaporation_; returns W.
   double surface_power(std::size_t s, double dt, double heat_capacity);

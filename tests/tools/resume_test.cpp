@@ -352,23 +352,33 @@ TEST(Resume, a_cooling_interrupted_and_resumed_ends_bit_identical_to_an_uninterr
   TrackScene scene;
   const fs::path scanned = scene.dir / "scanned.vtkhdf";
   ASSERT_EQ(test::run_tool("lpbf-scan", scene.scan_arguments(scanned, " -q")).exit_code, 0);
-  const fs::path out = scene.dir / "cooled.vtkhdf", reference = scene.dir / "reference.vtkhdf";
-  const std::string args = scanned.string() + " --bc=-z=fixed:303K --target 304K --step-error 0.05K -o " + out.string();
-  const auto plain = test::run_tool("lpbf-cool", args + " -q --report -");
-  ASSERT_EQ(plain.exit_code, 0) << plain.err;
-  fs::rename(out, reference);
-  // The progress follows the simulated time against --max-time, which the target ends long before: the signal
-  // after a delay instead.
-  const Stopped first = interrupt_after_a_delay("lpbf-cool", args, out);
-  if (first.exit_code == 0) GTEST_SKIP() << "the cooling ended before the signal: " << first.err;
-  expect_checkpointed(first, out);
-  EXPECT_GT(first.reached, 0) << first.err;
-  std::printf("cooling: interrupted at step %lld\n", first.reached);
-  const auto last = test::run_tool("lpbf-cool", args + " --resume -q --report -");
-  ASSERT_EQ(last.exit_code, 0) << last.err;
-  EXPECT_EQ(test::differences(io::read_stage_file(reference), io::read_stage_file(out)), "");
-  EXPECT_EQ(answers(plain.out), answers(last.out));
-  EXPECT_FALSE(fs::exists(out.string() + ".checkpoint"));
+  // Also with the far field lumped (lib/stages/lumping.hpp): the lumping is made again from the same bed.
+  for (const std::string lump : {"", " --lump-cell 40um --lump-tolerance 100K"}) {
+    SCOPED_TRACE(lump);
+    const fs::path out = scene.dir / "cooled.vtkhdf", reference = scene.dir / "reference.vtkhdf";
+    const std::string args =
+        scanned.string() + " --bc=-z=fixed:303K --target 304K --step-error 0.05K" + lump + " -o " + out.string();
+    const auto plain = test::run_tool("lpbf-cool", args + " -q --report -");
+    ASSERT_EQ(plain.exit_code, 0) << plain.err;
+    if (!lump.empty()) {
+      EXPECT_GT(nlohmann::json::parse(plain.out)["lumped"]["groups"].get<long>(), 0) << plain.out;
+    }
+    fs::rename(out, reference);
+    // The progress follows the simulated time against --max-time, which the target ends long before: the signal
+    // after a delay instead.
+    const Stopped first = interrupt_after_a_delay("lpbf-cool", args, out);
+    if (first.exit_code == 0) GTEST_SKIP() << "the cooling ended before the signal: " << first.err;
+    expect_checkpointed(first, out);
+    EXPECT_GT(first.reached, 0) << first.err;
+    std::printf("cooling%s: interrupted at step %lld\n", lump.c_str(), first.reached);
+    const auto last = test::run_tool("lpbf-cool", args + " --resume -q --report -");
+    ASSERT_EQ(last.exit_code, 0) << last.err;
+    EXPECT_EQ(test::differences(io::read_stage_file(reference), io::read_stage_file(out)), "");
+    EXPECT_EQ(answers(plain.out), answers(last.out));
+    EXPECT_FALSE(fs::exists(out.string() + ".checkpoint"));
+    fs::remove(reference);
+    fs::remove(out);
+  }
 }
 
 // A scan checkpoint of another power is refused, naming the option, and kept; --resume is refused with a path read
