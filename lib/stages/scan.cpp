@@ -10,6 +10,7 @@
 #include <numbers>
 #include <optional>
 #include <sstream>
+#include <tuple>
 #include <unordered_map>
 
 #include "core/bytes.hpp"
@@ -1156,33 +1157,10 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     for (io::Observable* ob : series.all())
       a.list(ob->step), a.list(ob->time), a.list(ob->value);
   };
-  if (!o.checkpoint.resume.empty()) {
-    bytes::Reader r(o.checkpoint.resume, o.laser_off ? "cooling checkpoint" : "scan checkpoint");
-    transfer_state(r);
-    r.expect_end();
-    if (seg > segs.size()) r.fail("its state does not fit this scan path");
-  }
-  while (t < t_end * (1.0 - 1e-12)) {
-    if (const int signal = interrupt::received(); signal != 0) {  // between two steps: hand the state over, stop
-      if (o.checkpoint.save) {
-        bytes::Writer w;
-        transfer_state(w);
-        o.checkpoint.save(w.take(), "step " + std::to_string(res.steps) + " (t = " + fmt(t) + " s of " +
-                                        fmt(t_end) + " s)");
-      }
-      throw Interrupted(signal);
-    }
-    while (seg < segs.size() && segs[seg].t1 <= t * (1.0 + 1e-12) + 1e-18) ++seg;
-    const Segment* s = seg < segs.size() ? &segs[seg] : nullptr;
-    if (s) tracks.at_segment(seg, res.tracks);
-    const double seg_end = s ? s->t1 : t_end;
-    const bool exposing = s && s->power > 0.0;
-    const double P = s ? s->power : 0.0;
-    if (s && s->expose && (s->to - s->from).norm() > 0.0) last_dir = (s->to - s->from).normalized();
-
-    // The step, the source and the active subset. With the active region the explicit bound is the subset's (only
-    // its particles are integrated): the last step's to start with, and when the subset this step needs holds a
-    // particle with a smaller one, the step is sized again to it (the beam's position and source with it).
+  // The step, the source and the active subset. With the active region the explicit bound is the subset's (only
+  // its particles are integrated): the last step's to start with, and when the subset this step needs holds a
+  // particle with a smaller one, the step is sized again to it (the beam's position and source with it).
+  auto size_step = [&](const Segment* s, double seg_end, bool exposing, double P) {
     double dt = 0.0;
     io::Vec2 c;
     StepAbsorption absorbed;
@@ -1209,6 +1187,33 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
       if (dt <= subset_bound * (1.0 + 1e-12) || !(subset_bound < bound)) break;
       bound = subset_bound;
     }
+    return std::tuple{dt, c, absorbed};
+  };
+  if (!o.checkpoint.resume.empty()) {
+    bytes::Reader r(o.checkpoint.resume, o.laser_off ? "cooling checkpoint" : "scan checkpoint");
+    transfer_state(r);
+    r.expect_end();
+    if (seg > segs.size()) r.fail("its state does not fit this scan path");
+  }
+  while (t < t_end * (1.0 - 1e-12)) {
+    if (const int signal = interrupt::received(); signal != 0) {  // between two steps: hand the state over, stop
+      if (o.checkpoint.save) {
+        bytes::Writer w;
+        transfer_state(w);
+        o.checkpoint.save(w.take(), "step " + std::to_string(res.steps) + " (t = " + fmt(t) + " s of " +
+                                        fmt(t_end) + " s)");
+      }
+      throw Interrupted(signal);
+    }
+    while (seg < segs.size() && segs[seg].t1 <= t * (1.0 + 1e-12) + 1e-18) ++seg;
+    const Segment* s = seg < segs.size() ? &segs[seg] : nullptr;
+    if (s) tracks.at_segment(seg, res.tracks);
+    const double seg_end = s ? s->t1 : t_end;
+    const bool exposing = s && s->power > 0.0;
+    const double P = s ? s->power : 0.0;
+    if (s && s->expose && (s->to - s->from).norm() > 0.0) last_dir = (s->to - s->from).normalized();
+
+    const auto [dt, c, absorbed] = size_step(s, seg_end, exposing, P);
     if (exposing) res.time_step = std::max(res.time_step, dt);
     if (active) active->stepped(dt);
     if (cap_heating) {
