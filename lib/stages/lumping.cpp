@@ -45,28 +45,30 @@ thermal::Lumping lump_far_field(const io::StageFile& bed, const thermal::BedNetw
   const std::size_t n = p.size();
   const thermal::Network& net = bn.network;
   const CellGrid grid(bn.lo, bn.hi, o.cell);
-  std::vector<std::size_t> cell(n);
+  std::vector<std::array<long, 3>> at(n);  // each particle's cell
   std::vector<std::uint8_t> part(grid.size(), 0);  // the cell holds a molten or consolidated particle
   for (std::size_t i = 0; i < n; ++i) {
-    cell[i] = grid.index(grid.of(p.position[i]));
-    if (p.state[i] == State::molten || p.state[i] == State::consolidated) part[cell[i]] = 1;
+    at[i] = grid.of(p.position[i]);
+    if (p.state[i] == State::molten || p.state[i] == State::consolidated) part[grid.index(at[i])] = 1;
   }
-  // A cell is lumped when neither it nor a neighbour (periodic axes wrap) holds part of the part.
-  auto lumpable = [&](const Vec3& x) {
-    const auto c = grid.of(x);
-    for (long dz = -1; dz <= 1; ++dz)
-      for (long dy = -1; dy <= 1; ++dy)
-        for (long dx = -1; dx <= 1; ++dx) {
-          std::array<long, 3> q{c[0] + dx, c[1] + dy, c[2] + dz};
-          bool inside = true;
-          for (int k = 0; k < 3; ++k) {
-            if (bed.box.periodic[static_cast<std::size_t>(k)]) q[k] = ((q[k] % grid.dims[k]) + grid.dims[k]) % grid.dims[k];
-            inside = inside && q[k] >= 0 && q[k] < grid.dims[k];
-          }
-          if (inside && part[grid.index(q)]) return false;
-        }
-    return true;
-  };
+  // The cells next to the part: it, or a neighbour (periodic axes wrap), holds part of it. The others are lumped.
+  std::vector<std::uint8_t> near(grid.size(), 0);
+  for (long z = 0; z < grid.dims[2]; ++z)
+    for (long y = 0; y < grid.dims[1]; ++y)
+      for (long x = 0; x < grid.dims[0]; ++x) {
+        if (!part[grid.index({x, y, z})]) continue;
+        for (long dz = -1; dz <= 1; ++dz)
+          for (long dy = -1; dy <= 1; ++dy)
+            for (long dx = -1; dx <= 1; ++dx) {
+              std::array<long, 3> q{x + dx, y + dy, z + dz};
+              bool inside = true;
+              for (std::size_t k = 0; k < 3; ++k) {
+                if (bed.box.periodic[k]) q[k] = ((q[k] % grid.dims[k]) + grid.dims[k]) % grid.dims[k];
+                inside = inside && q[k] >= 0 && q[k] < grid.dims[k];
+              }
+              if (inside) near[grid.index(q)] = 1;
+            }
+      }
   // Candidate groups: (cell, powder or plate); kept with two or more members within the tolerance.
   std::vector<std::int64_t> key(n, -1);
   std::vector<double> t_lo(2 * grid.size(), std::numeric_limits<double>::infinity());
@@ -74,8 +76,9 @@ thermal::Lumping lump_far_field(const io::StageFile& bed, const thermal::BedNetw
   std::vector<std::uint32_t> count(2 * grid.size(), 0);
   for (std::size_t i = 0; i < n; ++i) {
     if (p.state[i] != State::powder && p.state[i] != State::substrate) continue;
-    if (!lumpable(p.position[i])) continue;
-    const auto k = static_cast<std::int64_t>(2 * cell[i] + (p.state[i] == State::substrate ? 1 : 0));
+    const std::size_t cell = grid.index(at[i]);
+    if (near[cell]) continue;
+    const auto k = static_cast<std::int64_t>(2 * cell + (p.state[i] == State::substrate ? 1 : 0));
     key[i] = k;
     t_lo[static_cast<std::size_t>(k)] = std::min(t_lo[static_cast<std::size_t>(k)], p.temperature[i]);
     t_hi[static_cast<std::size_t>(k)] = std::max(t_hi[static_cast<std::size_t>(k)], p.temperature[i]);
@@ -100,7 +103,7 @@ thermal::Lumping lump_far_field(const io::StageFile& bed, const thermal::BedNetw
       mass[static_cast<std::size_t>(g)] += net.heat_mass[i];
     }
   for (std::size_t g = 0; g < L.groups; ++g) centroid[g] /= mass[g];
-  auto at = [&](std::uint32_t i) -> const Vec3& {
+  auto centre = [&](std::uint32_t i) -> const Vec3& {
     return L.group[i] >= 0 ? centroid[static_cast<std::size_t>(L.group[i])] : p.position[i];
   };
   const PeriodicBox box{bed.box.lo, bed.box.hi, bed.box.periodic};
@@ -113,13 +116,12 @@ thermal::Lumping lump_far_field(const io::StageFile& bed, const thermal::BedNetw
       continue;
     }
     const Vec3 branch = box.minimum_image(p.position[i], p.position[j]);
-    Vec3 between = box.minimum_image(at(i), at(j));
+    Vec3 between = box.minimum_image(centre(i), centre(j));
     // Along the axes on which the two ends' cells differ only: across a face of a cell, the centroid's offset
     // along the face is the lumping's, not a distance the heat travels (so a lattice bar keeps its conductance).
-    const auto ci = grid.of(p.position[i]), cj = grid.of(p.position[j]);
-    if (ci != cj)
-      for (int k = 0; k < 3; ++k)
-        if (ci[static_cast<std::size_t>(k)] == cj[static_cast<std::size_t>(k)]) between[k] = 0.0;
+    if (at[i] != at[j])
+      for (std::size_t k = 0; k < 3; ++k)
+        if (at[i][k] == at[j][k]) between[static_cast<Eigen::Index>(k)] = 0.0;
     const double d2 = between.squaredNorm();
     L.link_weight[l] = d2 > 0.0 ? std::clamp(branch.dot(between) / d2, 0.0, 1.0) : 1.0;
   }

@@ -102,30 +102,48 @@ Solver::Solver(const Network& network, const Properties& properties, std::vector
   network_changed();
 }
 
+namespace {
+
+// Pairs (row[e] < col[e]) as upper-triangular CSR rows, in row order and stable within a row (a counting sort): the
+// rows' starts, the columns, and each pair's position. The explicit pass's link rows and the implicit step's rows
+// between its unknowns.
+struct CsrRows {
+  std::vector<std::uint32_t> start, col, position;
+};
+CsrRows csr_rows(std::size_t n, const std::vector<std::uint32_t>& row, const std::vector<std::uint32_t>& col) {
+  CsrRows r;
+  r.start.assign(n + 1, 0);
+  for (auto a : row) ++r.start[a + 1];
+  for (std::size_t i = 0; i < n; ++i) r.start[i + 1] += r.start[i];
+  r.col.resize(row.size());
+  r.position.resize(row.size());
+  std::vector<std::uint32_t> fill(r.start.begin(), r.start.end() - 1);
+  for (std::size_t e = 0; e < row.size(); ++e) {
+    r.position[e] = fill[row[e]]++;
+    r.col[r.position[e]] = col[e];
+  }
+  return r;
+}
+
+}  // namespace
+
 void Solver::network_changed() {
   // Upper-triangular CSR copy of the links for the full explicit pass, with half the geometry factor
   // (G = g (k_i + k_j)/2).
   const std::size_t n = net_.size(), nl = net_.links();
-  csr_start_.assign(n + 1, 0);
+  std::vector<std::uint32_t> row(nl), col(nl);
   for (std::size_t l = 0; l < nl; ++l) {
     if (net_.li[l] == net_.lj[l] || net_.li[l] >= n || net_.lj[l] >= n)
       throw Error("thermal network: link " + std::to_string(l) + " is a self link or names a missing particle");
-    ++csr_start_[std::min(net_.li[l], net_.lj[l]) + 1];
+    row[l] = std::min(net_.li[l], net_.lj[l]);
+    col[l] = std::max(net_.li[l], net_.lj[l]);
   }
-  for (std::size_t i = 0; i < n; ++i) csr_start_[i + 1] += csr_start_[i];
-  csr_j_.resize(nl);
+  CsrRows rows = csr_rows(n, row, col);
+  csr_start_ = std::move(rows.start);
+  csr_j_ = std::move(rows.col);
+  csr_pos_ = std::move(rows.position);
   csr_g_.resize(nl);
-  csr_pos_.resize(nl);
-  {
-    std::vector<std::uint32_t> fill(csr_start_.begin(), csr_start_.end() - 1);
-    for (std::size_t l = 0; l < nl; ++l) {
-      const std::uint32_t a = std::min(net_.li[l], net_.lj[l]), b = std::max(net_.li[l], net_.lj[l]);
-      const std::uint32_t pos = fill[a]++;
-      csr_j_[pos] = b;
-      csr_g_[pos] = 0.5 * net_.g[l];
-      csr_pos_[l] = pos;
-    }
-  }
+  for (std::size_t l = 0; l < nl; ++l) csr_g_[csr_pos_[l]] = 0.5 * net_.g[l];
   std::vector<double>& sum = gsum_;
   sum.assign(net_.size(), 0.0);
   for (std::size_t l = 0; l < net_.links(); ++l) {
@@ -676,20 +694,11 @@ Solver::Nodes Solver::make_nodes(const Lumping& lumping) const {
     col.push_back(b);
   }
   // Entries in row order (stable: within a row, in the order of their first link).
-  N.csr_start.assign(N.size + 1, 0);
-  for (auto a : row) ++N.csr_start[a + 1];
-  for (std::size_t u = 0; u < N.size; ++u) N.csr_start[u + 1] += N.csr_start[u];
-  std::vector<std::uint32_t> position(row.size());
-  {
-    std::vector<std::uint32_t> fill(N.csr_start.begin(), N.csr_start.end() - 1);
-    N.csr_j.resize(row.size());
-    for (std::size_t e = 0; e < row.size(); ++e) {
-      position[e] = fill[row[e]]++;
-      N.csr_j[position[e]] = col[e];
-    }
-  }
+  CsrRows rows = csr_rows(N.size, row, col);
+  N.csr_start = std::move(rows.start);
+  N.csr_j = std::move(rows.col);
   for (auto& e : N.link_entry)
-    if (e != Nodes::none) e = position[e];
+    if (e != Nodes::none) e = rows.position[e];
   return N;
 }
 
