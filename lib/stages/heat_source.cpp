@@ -48,6 +48,20 @@ HeatSource::HeatSource(const Particles& p, thermal::BedNetwork& bn, const HeatSo
   powder_cover_.assign(nc, 0);
   dense_top_ = grid_.dense_top;
   dense_height_ = grid_.dense_height;
+  // Where a column's highest dense particle lies more than a layer below the layer's bottom (beside the part, the
+  // loose powder of the layers before lies on the plate), the beam that passes the layer meets more powder, not a
+  // dense surface: the column has no absorber under the layer (the layer keeps Gusarov's q(λ)), and its own melt
+  // becomes its dense top (melted()).
+  if (has_layer_) {
+    const double reach = top - 2.0 * thickness;
+    no_substrate_.assign(nc, 0);
+    for (std::size_t c = 0; c < nc; ++c)
+      if (dense_top_[c] >= 0 && dense_height_[c] < reach) {
+        dense_top_[c] = -1;
+        dense_height_[c] = -std::numeric_limits<double>::infinity();
+        no_substrate_[c] = 1;
+      }
+  }
 
   // Unmelted layer powder: depth weights and the columns each covers (CSR by column).
   weight_.assign(n, 0.0);
@@ -96,6 +110,20 @@ double HeatSource::profile(double r2) const {
 void HeatSource::melted(std::uint32_t i) {
   const Vec3& x = p_.position[i];
   const double r = p_.radius[i];
+  const double cover = std::max(r, grid_.half_diagonal());
+  // The dense top of a column without substrate (over every column the particle covers as powder), or of every
+  // column the melt does not collapse in (under its disc): the highest melted particle.
+  grid_.for_columns_within(x.x(), x.y(), std::max(cover, r + dilation_), [&](std::int64_t c, double dx, double dy) {
+    if (c < 0) return;
+    const auto cc = static_cast<std::size_t>(c);
+    const bool deep = !no_substrate_.empty() && no_substrate_[cc];
+    if (!deep && (o_.collapse_melt || dx * dx + dy * dy > cover * cover)) return;
+    const double h = thermal::sphere_height(p_, i, dx, dy);
+    if (h > dense_height_[cc]) {
+      dense_height_[cc] = h;
+      dense_top_[cc] = i;
+    }
+  });
   if (weight_[i] > 0.0) {
     weight_[i] = 0.0;
     grid_.for_columns_within(x.x(), x.y(), r + dilation_, [&](std::int64_t c, double, double) {
@@ -110,7 +138,6 @@ void HeatSource::melted(std::uint32_t i) {
     // The melt has collapsed onto the dense top, which stays the absorber; and a column whose top particle (the
     // one the beam sees) has melted is melt from then on, whatever unmelted powder lies under it (the liquid runs
     // into the gaps and engulfs it).
-    const double cover = std::max(r, grid_.half_diagonal());
     grid_.for_columns_within(x.x(), x.y(), cover, [&](std::int64_t c, double, double) {
       if (c < 0 || grid_.top[static_cast<std::size_t>(c)] != static_cast<std::int64_t>(i)) return;
       auto& count = powder_cover_[static_cast<std::size_t>(c)];
@@ -119,18 +146,7 @@ void HeatSource::melted(std::uint32_t i) {
       if (dense_top_[static_cast<std::size_t>(c)] >= 0)
         bn_.expose(c, static_cast<std::uint32_t>(dense_top_[static_cast<std::size_t>(c)]));
     });
-    return;
   }
-  const double cover = std::max(r, grid_.half_diagonal());
-  grid_.for_columns_within(x.x(), x.y(), cover, [&](std::int64_t c, double dx, double dy) {
-    if (c < 0) return;
-    const auto cc = static_cast<std::size_t>(c);
-    const double h = thermal::sphere_height(p_, i, dx, dy);
-    if (h > dense_height_[cc]) {
-      dense_height_[cc] = h;
-      dense_top_[cc] = i;
-    }
-  });
 }
 
 template <class Give>

@@ -5,7 +5,9 @@
 //    a quarter of the median diameter so the small gaps of a random layer count as powder): Gusarov et al.
 //    2009's layer, J. Heat Transfer 131:072101. In each such column the fraction q(0) − q(λ) is absorbed by the
 //    unmelted layer particles covering it, shared by their depth shares q(ξ_top) − q(ξ_bottom) (the column's
-//    depth profile), and q(λ) by the dense particle under the layer;
+//    depth profile), and q(λ) by the dense particle under the layer, if there is one within a layer's thickness of
+//    the layer's bottom (beside the part the layer lies on older loose powder: the layer keeps q(λ), and the
+//    column's melt becomes its dense surface);
 //  - dense (the powder has melted, or there is none: a bare plate, a consolidated layer): the surface absorptivity
 //    A of the dense solid or melt (material file `optical.absorptivity`, about 0.3–0.4 for flat 316L at 1.06 µm,
 //    Boley et al. 2016, Appl. Opt. 55:6496), absorbed by the highest dense particle of the column.
@@ -114,6 +116,7 @@ class HeatSource {
   std::vector<std::uint16_t> powder_cover_;      // per column: unmelted layer particles covering it
   std::vector<std::int64_t> dense_top_;          // per column: highest dense particle (updated as particles melt)
   std::vector<double> dense_height_;
+  std::vector<std::uint8_t> no_substrate_;      // per column: its dense material lay beyond the layer's reach
   std::vector<double> weight_;                   // per particle: Δq_i of an unmelted layer particle, else 0
   std::vector<std::uint32_t> cover_start_, cover_particle_;  // per column: the layer particles covering it
   std::vector<std::uint8_t> mark_;               // receivers already listed

@@ -312,6 +312,65 @@ TEST(ScanFindings, powder_walls_catch_their_view_factor_of_what_the_melt_reflect
   EXPECT_EQ(on.absorbed(), off.absorbed());
 }
 
+// Beside the part, the powder of the layers before lies loose on the plate: a column whose dense material lies more
+// than a layer below the layer's bottom has no absorber under the layer (heat_source.cpp, the HeatSource
+// constructor). A 2-row layer (10 µm rows, λ = 2) over 6 rows of older powder, which is consolidated on one half (x
+// < 200 µm: the part) and loose on the other, on 2 substrate rows. Over the part, Gusarov's q(λ) goes to the part's
+// top; over the loose half the layer keeps all of q(0) (Gusarov's q(0) − q(λ) and q(λ)), and once the layer has
+// melted there (the melt collapsed), the melt absorbs A itself. Nothing more than a layer under the layer's bottom
+// receives the beam, to round-off. Old code (before this rule): q(λ) and, after the melt, all of A P went to the
+// plate's top row, 60 µm under the layer (measured: 0.0874 W and 0.3 W of 1 W).
+TEST(ScanFindings, a_column_over_loose_powder_has_no_absorber_under_the_layer) {
+  const double d = 10e-6, P = 1.0, A = 0.3, R = 50e-6;
+  auto bed = lattice_bed(40, 20, 2, 8, d);
+  bed.layer.thickness = 2 * d;  // the top two rows: the layers before are the 6 rows under them
+  const double bottom = bed.layer.top - bed.layer.thickness;
+  auto& p = bed.particles;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (p.state[i] == State::powder && p.position[i].z() < bottom && p.position[i].x() < 20 * d)
+      p.state[i] = State::consolidated;
+  thermal::BedNetworkOptions bo;
+  bo.density = 7950.0;
+  auto bn = thermal::build_bed_network(bed, bo);
+  HeatSourceOptions hso;
+  hso.radius = R;
+  hso.dense_absorptivity = A;
+  hso.extinction = 1.0 / d;
+  hso.collapse_melt = true;
+  HeatSource source(bed.particles, bn, hso);
+  const double q0 = source.absorptance(), qL = source.substrate_share();
+  ASSERT_GT(qL, 0.01);
+  auto deposit = [&](io::Vec2 c, double* deep) {
+    std::vector<double> Q(p.size(), 0.0);
+    std::vector<std::uint32_t> receivers;
+    const auto a = source.deposit(c, P, Q, receivers);
+    *deep = 0.0;
+    for (auto i : receivers)
+      if (p.position[i].z() < bottom - bed.layer.thickness) *deep += Q[i];
+    return a;
+  };
+  double deep = 0.0;
+  const io::Vec2 part(10 * d, 0.0), loose(30 * d, 0.0);
+  const auto on_part = deposit(part, &deep);
+  EXPECT_NEAR(on_part.substrate, qL * P, 1e-12);  // the part's top, one row under the layer
+  EXPECT_NEAR(on_part.absorbed(), q0 * P, 1e-12);
+  const auto on_loose = deposit(loose, &deep);
+  std::printf("over the part: substrate %.5f W of q(lambda) %.5f W; over loose powder: substrate %.3g W, layer %.5f W "
+              "(q(0) %.5f W), deep %.3g W\n",
+              on_part.substrate, qL * P, on_loose.substrate, on_loose.powder, q0 * P, deep);
+  EXPECT_EQ(on_loose.substrate, 0.0);
+  EXPECT_NEAR(on_loose.powder, q0 * P, 1e-12);
+  EXPECT_LT(deep, 1e-15);
+  // The layer melted under the beam over the loose half.
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (bn.in_layer[i] && std::abs(p.position[i].x() - loose.x()) < R + 2 * d && std::abs(p.position[i].y()) < R + 2 * d)
+      source.melted(static_cast<std::uint32_t>(i));
+  const auto melted = deposit(loose, &deep);
+  std::printf("melted over loose powder: dense %.5f W (A P %.5f W), deep %.3g W\n", melted.dense, A * P, deep);
+  EXPECT_NEAR(melted.dense, A * P, 1e-12);
+  EXPECT_LT(deep, 1e-15);
+}
+
 // A segment whose remaining time is just above the explicit bound (within the 0.1 % the time loop stretches a last
 // step by, to avoid a sliver step) must still run.
 // BUG (lib/stages/scan.cpp, the time loop: `if (seg_end - t - dt < 1e-3 * dt) dt = seg_end - t;` after
