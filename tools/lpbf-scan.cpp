@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
   std::string spot_definition = "1/e2", melt_surface = "collapsed", melt_reflection = "lost";
   double time_step = 0, snapshot_every = 0, observe_every = 0, cool_time = 0, jump_speed = 5.0;
   double safety = 0.9, active_margin = 0, active_threshold = 1.0, active_depth = 0;
-  int active_far_steps = 1, active_rebuild_steps = 10;
+  int active_far_steps = 1, active_far_tiers = 1, active_rebuild_steps = 10;
   std::string source = "gusarov", scheme = "explicit";
   bool active = false, resume = false;
   app.add_option("bed", bed_path, "Scraped (or cooled) bed, .vtkhdf")->required()->type_name("BED");
@@ -154,6 +154,10 @@ int main(int argc, char** argv) {
                  "steps are integrated together, before their pending time passes that bound (their links to the "
                  "beam's particles still every step); 1: every active particle every step (explicit scheme only)")
       ->check(CLI::Range(1, 1000));
+  app.add_option("--active-far-tiers", active_far_tiers,
+                 "Far tiers of the multirate far field: tier t holds the far particles whose own bound is at least "
+                 "N^t steps (N: --active-far-steps), each tier integrated before its pending time passes its bound")
+      ->check(CLI::Range(1, 8));
   app.add_option("--active-rebuild-steps", active_rebuild_steps,
                  "The active region is rebuilt at least every N steps (a particle that became hot at its edge joins "
                  "then; the beam's moves and switches rebuild it too)")
@@ -226,6 +230,7 @@ int main(int argc, char** argv) {
     o.active_threshold = active_threshold;
     o.active_depth = active_depth;
     o.active_far_steps = active_far_steps;
+    o.active_far_tiers = active_far_tiers;
     o.active_rebuild_steps = active_rebuild_steps;
     o.observe_every = observe_every;
     o.snapshot_every = snapshot_every;
@@ -299,7 +304,8 @@ int main(int argc, char** argv) {
     r["fidelity"] = preset;
     r["active_region"] = {
         {"on", active},         {"margin_m", active_margin},          {"threshold_K", active_threshold},
-        {"depth_m", active_depth}, {"far_steps", active_far_steps},    {"far_catch_ups", res.far_catch_ups},
+        {"depth_m", active_depth}, {"far_steps", active_far_steps}, {"far_tiers", active_far_tiers},    {"far_catch_ups", res.far_catch_ups},
+        {"far_steps_taken", res.far_steps_taken},
         {"rebuild_steps", active_rebuild_steps}, {"rebuilds", res.active_rebuilds},
         {"mean_far_particles", res.mean_far_particles}};
     r["explicit_bound"] = o.local_bound ? "local" : "table";

@@ -146,8 +146,11 @@ void check_bed(const io::StageFile& bed, const ScanOptions& o) {
   if (bed.particles.size() == 0) throw Error("the bed has no particles");
   bed.particles.validate();
   if (!(o.spot_radius > 0.0)) throw UsageError("--spot-radius must be positive (" + fmt(o.spot_radius) + ")");
-  if (o.active_far_steps < 1 || o.active_rebuild_steps < 1)
-    throw UsageError("--active-far-steps and --active-rebuild-steps must be at least 1");
+  if (o.active_far_steps < 1 || o.active_rebuild_steps < 1 || o.active_far_tiers < 1)
+    throw UsageError("--active-far-steps, --active-far-tiers and --active-rebuild-steps must be at least 1");
+  if (o.active_far_tiers > 1 && o.active_far_steps < 2)
+    throw UsageError("--active-far-tiers " + std::to_string(o.active_far_tiers) +
+                     " splits the far field by --active-far-steps: it needs --active-far-steps 2 or more");
   if (o.active_far_steps > 1 && !o.active_region)
     throw UsageError("--active-far-steps " + std::to_string(o.active_far_steps) +
                      " integrates the active region's far part: it needs --active-region");
@@ -264,23 +267,27 @@ struct ColumnGrid {
 // and the neighbours across them (which receive the flux: energy is conserved exactly), their baths and surfaces.
 //
 // Multirate far field (far_steps > 1): a core particle without a source whose own explicit bound is at least
-// far_steps times the step's bound is "far": it still receives, every step, the flux of its links to the near
-// particles, but its links to other far particles (and to the cold particles outside), its baths and its surface
-// are integrated together in one catch-up step over the time since the last one, taken before that time exceeds
-// the far particles' own bound (Solver::step_far). Each link belongs to one of the two parts, so energy is
-// conserved exactly; each part is a positivity-preserving explicit step of its own links (the catch-up no longer
-// than its particles' bound), so their sequence obeys the maximum principle: an operator splitting of the network
-// by link (a multirate explicit scheme; Gear & Wells 1984, BIT 24:484, for the idea). The far links lag by at most
-// one catch-up, which is their own stable step: where the bed is dense and cold the bound is many times the one
-// the melt sets for the step.
+// far_steps^t times the step's bound (the highest such t, up to far_tiers) is in far tier t: it still receives,
+// every step, the flux of its links to the particles of lower tiers, but its links to particles of its own or higher
+// tiers (and to the cold particles outside), its baths and its surface are integrated together with its tier's in
+// one catch-up step over the time since the tier's last one, taken before that time exceeds the tier's own bound
+// (Solver::step_far). Each link belongs to one part (the lower tier of its two ends), so energy is conserved
+// exactly; each part is a positivity-preserving explicit step of its own links (the catch-up no longer than its
+// particles' bound), so their sequence obeys the maximum principle: an operator splitting of the network by link (a
+// multirate explicit scheme; Gear & Wells 1984, BIT 24:484, for the idea; geometric tiers as in local time
+// stepping). The far links lag by at most one catch-up, which is their own stable step: where the bed is dense and
+// cold the bound is many times the one the melt sets for the step. A particle under the beam's window is never far
+// when it can receive the beam: it lies above `near_floor` (the source reaches a layer under the layer's bottom at
+// most: HeatSource).
 class ActiveRegion {
  public:
   ActiveRegion(const thermal::BedNetwork& bn, const Particles& p, double reach, double margin, double threshold,
-               double floor, int rebuild_steps, int far_steps)
+               double floor, double near_floor, int rebuild_steps, int far_steps, int far_tiers)
       : bn_(bn), p_(p), window_(reach + margin), near_reach_(reach + 0.5 * margin), margin_(margin),
-        threshold_(threshold), rebuild_steps_(rebuild_steps), far_steps_(far_steps),
-        mark_(p.size(), 0), touched_flag_(p.size(), 0), near_flag_(p.size(), 0), far_flag_(p.size(), 0),
-        particle_bits_(p.size() / 64 + 1, 0), link_bits_(bn.network.links() / 64 + 1, 0) {
+        threshold_(threshold), near_floor_(near_floor), rebuild_steps_(rebuild_steps), far_steps_(far_steps),
+        tiers_(far_steps > 1 ? 1 + static_cast<std::size_t>(far_tiers) : 1), mark_(p.size(), 0),
+        touched_flag_(p.size(), 0), particle_bits_(p.size() / 64 + 1, 0), link_bits_(bn.network.links() / 64 + 1, 0) {
+    for (auto& tier : tiers_) tier.in.assign(p.size(), 0);
     grid_.init(bn.lo.x(), bn.lo.y(), bn.hi.x(), bn.hi.y(), std::max(bn.d50, 1e-12));
     for (std::size_t i = 0; i < p.size(); ++i)
       if (p.position[i].z() >= floor) grid_.insert(static_cast<std::uint32_t>(i), p.position[i].x(), p.position[i].y());
@@ -288,7 +295,7 @@ class ActiveRegion {
   // Whether the next update() rebuilds the subsets: every rebuild_steps steps (a particle that became hot as an
   // endpoint joins the core then), or when the beam moved a quarter of the
   // margin, switched on or off, or a source particle is not a near core particle (between rebuilds the update is
-  // conservative either way). The far part's pending time is caught up before a rebuild.
+  // conservative either way). The far tiers' pending time is caught up before a rebuild.
   bool due(const io::Vec2& c, bool laser_on, const std::vector<std::uint32_t>& sources) const {
     bool rebuild = !built_ || steps_ >= rebuild_steps_ || laser_on != built_on_ || (c - built_at_).norm() > 0.25 * margin_;
     for (auto i : sources) rebuild = rebuild || mark_[i] != 1;
@@ -299,16 +306,16 @@ class ActiveRegion {
   void update(const io::Vec2& c, bool laser_on, const std::vector<double>& T, const std::vector<double>& T0,
               const std::vector<std::uint32_t>& sources, Bound&& bound, double step_bound) {
     if (!due(c, laser_on, sources)) return;
-    if (pending_ > 0.0) throw Error("active region: rebuilt with far time pending (catch up first)");
+    if (pending() > 0.0) throw Error("active region: rebuilt with far time pending (catch up first)");
     hot_.clear();
-    for (const auto* list : {&subset_.particles, &far_.particles})
-      for (auto i : *list) {
+    for (const auto& tier : tiers_)
+      for (auto i : tier.set.particles) {
         if (mark_[i] != 0 && std::abs(T[i] - T0[i]) > threshold_) hot_.push_back(i);
         mark_[i] = 0;
       }
     build(c, laser_on, sources, bound, step_bound);
-    for (const auto* list : {&subset_.particles, &far_.particles})
-      for (auto i : *list)
+    for (const auto& tier : tiers_)
+      for (auto i : tier.set.particles)
         if (!touched_flag_[i]) {
           touched_flag_[i] = 1;
           touched_.push_back(i);
@@ -319,21 +326,32 @@ class ActiveRegion {
     steps_ = 0;
     ++rebuilds_;
   }
-  // The step (dt) is taken on the near subset as it stands; the far part's pending time grows by it.
+  // The step (dt) is taken on the near subset as it stands; each far tier's pending time grows by it.
   void stepped(double dt) {
     ++steps_;
-    size_sum_ += static_cast<double>(subset_.particles.size());
+    size_sum_ += static_cast<double>(subset().particles.size());
     ++updates_;
-    if (!far_.particles.empty()) pending_ += dt;
+    for (std::size_t t = 1; t < tiers_.size(); ++t)
+      if (!tiers_[t].set.particles.empty()) tiers_[t].pending += dt;
   }
-  const thermal::Subset& subset() const { return subset_; }  // the near part: integrated every step
-  const thermal::Subset& far() const { return far_; }        // the far part: integrated in catch-up steps
-  double pending() const { return pending_; }                // s of far time not yet integrated
-  double far_bound() const { return far_bound_; }            // the far core's smallest own bound at the build
-  void caught_up() {
-    pending_ = 0.0;
-    ++catch_ups_;
-    far_sum_ += static_cast<double>(far_.particles.size());
+  // The far tiers' catch-ups, step(pending time, tier's subset) for each: every tier with pending time (`all`, before
+  // a rebuild and at the end), or those whose pending time would pass their bound at a next step of length dt.
+  template <class Step>
+  void catch_up(bool all, double dt, Step&& step) {
+    for (std::size_t t = 1; t < tiers_.size(); ++t) {
+      Tier& tier = tiers_[t];
+      if (!(tier.pending > 0.0) || !(all || tier.pending + dt > tier.bound)) continue;
+      step(tier.pending, tier.set);
+      tier.pending = 0.0;
+      ++catch_ups_;
+      far_sum_ += static_cast<double>(tier.set.particles.size());
+    }
+  }
+  const thermal::Subset& subset() const { return tiers_[0].set; }  // the near part: integrated every step
+  double pending() const {  // s of far time not yet integrated (the longest of the tiers')
+    double p = 0.0;
+    for (const auto& tier : tiers_) p = std::max(p, tier.pending);
+    return p;
   }
   const std::vector<std::uint32_t>& touched() const { return touched_; }  // every particle a subset held
   double mean_size() const { return updates_ ? size_sum_ / static_cast<double>(updates_) : 0.0; }
@@ -343,26 +361,44 @@ class ActiveRegion {
   template <class Archive>
   void transfer(Archive& a) {
     a.label("active region");
-    const std::size_t n = mark_.size();
-    a.list(subset_.particles), a.list(subset_.links), a.list(subset_.baths), a.list(subset_.surfaces);
-    a.list(far_.particles), a.list(far_.links), a.list(far_.baths), a.list(far_.surfaces);
+    const std::size_t n = mark_.size(), tiers = tiers_.size();
+    std::size_t stored = tiers;
+    a(stored);
+    if constexpr (Archive::reading)
+      if (stored != tiers) a.fail("its active region has another number of far tiers");
+    for (auto& tier : tiers_) {
+      a.list(tier.set.particles), a.list(tier.set.links), a.list(tier.set.baths), a.list(tier.set.surfaces);
+      a(tier.pending), a(tier.bound);
+    }
     a.list(mark_), a.list(touched_flag_), a.list(hot_), a.list(touched_);
     a(built_), a(built_on_), a(built_at_.x()), a(built_at_.y()), a(steps_), a(size_sum_), a(updates_);
-    a(pending_), a(far_bound_), a(catch_ups_), a(far_sum_), a(rebuilds_);
+    a(catch_ups_), a(far_sum_), a(rebuilds_);
     if constexpr (Archive::reading)
       if (mark_.size() != n || touched_flag_.size() != n) a.fail("its active region belongs to another bed");
   }
 
  private:
-  // mark_: 1 near core, 3 far core, 2 an endpoint only (of either part's links), 0 not in a subset.
+  // One part of the network: its subset, its membership flags (build's scratch), its pending time and the smallest
+  // own bound of its core at the build (far tiers).
+  struct Tier {
+    thermal::Subset set;
+    std::vector<std::uint8_t> in;
+    double pending = 0.0, bound = 0.0;
+  };
+  // mark_: 0 not in a subset, 1 near core, 2 an endpoint only (of some part's links), 2 + t core of far tier t.
+  static std::size_t tier_of(std::uint8_t mark) { return mark == 1 ? 0 : mark - 2u; }
+  bool in_reach(std::uint32_t i, const io::Vec2& c, bool laser_on) const {
+    return laser_on && p_.position[i].z() >= near_floor_ && (p_.position[i].head<2>() - c).norm() < near_reach_;
+  }
   template <class Bound>
   void build(const io::Vec2& c, bool laser_on, const std::vector<std::uint32_t>& sources, Bound&& bound,
              double step_bound) {
-    for (auto* s : {&subset_, &far_}) {
-      s->particles.clear();
-      s->links.clear();
-      s->baths.clear();
-      s->surfaces.clear();
+    for (auto& tier : tiers_) {
+      tier.set.particles.clear();
+      tier.set.links.clear();
+      tier.set.baths.clear();
+      tier.set.surfaces.clear();
+      tier.bound = std::numeric_limits<double>::infinity();
     }
     std::vector<std::uint32_t>& core = core_;
     core.clear();
@@ -377,61 +413,68 @@ class ActiveRegion {
       });
     for (auto i : hot_) add_core(i);
     for (auto i : sources) add_core(i);
-    // The far core: no source, not within the reach a source can come into before the next rebuild (the beam's
-    // reach and half the margin: a rebuild follows a quarter margin's move), and a bound of at least far_steps
+    // The far tiers: no source, not within the reach a source can come into before the next rebuild (the beam's
+    // reach and half the margin: a rebuild follows a quarter margin's move), and a bound of at least far_steps^t
     // steps.
-    if (far_steps_ > 1) {
-      for (auto i : sources) near_flag_[i] = 1;
-      const double far_needs = far_steps_ * step_bound;
-      far_bound_ = std::numeric_limits<double>::infinity();
+    auto tier_by_bound = [&](double b) {
+      std::size_t t = 0;
+      for (double needs = far_steps_ * step_bound; t + 1 < tiers_.size() && b >= needs; needs *= far_steps_) ++t;
+      return t;
+    };
+    if (tiers_.size() > 1) {
+      std::vector<std::uint8_t>& source = tiers_[0].in;
+      for (auto i : sources) source[i] = 1;
       for (auto i : core)
-        if (!near_flag_[i] && !(laser_on && (p_.position[i].head<2>() - c).norm() < near_reach_)) {
-          const double b = bound(i);
-          if (b >= far_needs) {
-            mark_[i] = 3;
-            far_bound_ = std::min(far_bound_, b);
-          }
-        }
-      for (auto i : sources) near_flag_[i] = 0;
+        if (!source[i] && !in_reach(i, c, laser_on))
+          if (const std::size_t t = tier_by_bound(bound(i)); t > 0) mark_[i] = static_cast<std::uint8_t>(2 + t);
+      for (auto i : sources) source[i] = 0;
     }
-    auto add_to = [&](thermal::Subset& s, std::vector<std::uint8_t>& in, std::uint32_t i) {
-      if (in[i]) return;
-      in[i] = 1;
-      s.particles.push_back(i);
+    auto add_to = [&](Tier& tier, std::uint32_t i) {
+      if (tier.in[i]) return;
+      tier.in[i] = 1;
+      tier.set.particles.push_back(i);
     };
     const auto& net = bn_.network;
     for (const std::uint32_t i : core) {
-      const bool near = mark_[i] == 1;
-      thermal::Subset& s = near ? subset_ : far_;
-      std::vector<std::uint8_t>& in = near ? near_flag_ : far_flag_;
-      add_to(s, in, i);
+      const std::size_t ti = tier_of(mark_[i]);
+      Tier& tier = tiers_[ti];
+      add_to(tier, i);
       for (std::uint32_t a = bn_.adj_start[i]; a < bn_.adj_start[i + 1]; ++a) {
         const std::uint32_t l = bn_.adj[a];
         const std::uint32_t j = net.li[l] == i ? net.lj[l] : net.li[l];
         const std::uint8_t mj = mark_[j];
-        if (mj == 1 || mj == 3) {  // between two core particles: the near part's if either end is near
-          if (!near && mj == 1) continue;
-          if (mj == mark_[i] && j < i) continue;  // the same part's: once, from its lower end
-          s.links.push_back(l);
-          add_to(s, in, j);
+        Tier* owner = &tier;
+        if (mj == 1 || mj >= 3) {  // between two core particles: the lower tier's (from its end)
+          const std::size_t tj = tier_of(mj);
+          if (tj < ti) continue;
+          if (tj == ti && j < i) continue;  // the same tier's: once, from its lower end
         } else {
-          s.links.push_back(l);
           if (mj == 0) mark_[j] = 2;
-          add_to(s, in, j);
+          // To a particle outside the core: the tier its own bound allows, if lower (each tier's step is then
+          // within the bound of every particle it updates).
+          if (ti > 0)
+            if (const std::size_t tj = tier_by_bound(bound(j)); tj < ti) {
+              owner = &tiers_[tj];
+              add_to(*owner, i);
+            }
         }
+        owner->set.links.push_back(l);
+        add_to(*owner, j);
       }
-      for (auto b : bn_.baths_of[i]) s.baths.push_back(b);
-      if (bn_.surface_index[i] >= 0) s.surfaces.push_back(static_cast<std::uint32_t>(bn_.surface_index[i]));
+      for (auto b : bn_.baths_of[i]) tier.set.baths.push_back(b);
+      if (bn_.surface_index[i] >= 0) tier.set.surfaces.push_back(static_cast<std::uint32_t>(bn_.surface_index[i]));
     }
     // Endpoints only are not integrated against their baths or surfaces by a part that does not own them (no flux
     // except through the part's links), which is exact for their undisturbed state.
     // In memory order (the bed is bricked), so the integration walks the arrays forwards.
-    for (auto* s : {&subset_, &far_}) {
-      for (auto i : s->particles) (s == &subset_ ? near_flag_ : far_flag_)[i] = 0;
-      in_order(s->particles, particle_bits_);
-      in_order(s->links, link_bits_);
+    for (auto& tier : tiers_) {
+      for (auto i : tier.set.particles) tier.in[i] = 0;
+      in_order(tier.set.particles, particle_bits_);
+      in_order(tier.set.links, link_bits_);
+      if (&tier != &tiers_[0])
+        for (auto i : tier.set.particles) tier.bound = std::min(tier.bound, bound(i));
+      if (tier.set.particles.empty()) tier.bound = 0.0;
     }
-    if (far_.particles.empty()) far_bound_ = 0.0;
   }
   // Sorts distinct indices through a bitmap (`bits` all zero, and left so): O(size + range/64), where std::sort's
   // O(size log size) of a rebuild every 10 steps cost as much as the steps' conduction.
@@ -453,19 +496,19 @@ class ActiveRegion {
 
   const thermal::BedNetwork& bn_;
   const Particles& p_;  // the positions the window is measured on
-  double window_, near_reach_, margin_, threshold_;
+  double window_, near_reach_, margin_, threshold_, near_floor_;
   int rebuild_steps_, far_steps_;
   ColumnGrid grid_;
-  thermal::Subset subset_, far_;
-  std::vector<std::uint8_t> mark_, touched_flag_, near_flag_, far_flag_;  // the flags: build's scratch
-  std::vector<std::uint64_t> particle_bits_, link_bits_;                 // in_order's scratch
+  std::vector<Tier> tiers_;  // 0: the near part; 1 …: the far tiers
+  std::vector<std::uint8_t> mark_, touched_flag_;
+  std::vector<std::uint64_t> particle_bits_, link_bits_;  // in_order's scratch
   std::vector<std::uint32_t> hot_, touched_, core_;
   bool built_ = false, built_on_ = false;
   io::Vec2 built_at_ = io::Vec2::Zero();
   int steps_ = 0;
   double size_sum_ = 0.0;
   std::size_t updates_ = 0;
-  double pending_ = 0.0, far_bound_ = 0.0, far_sum_ = 0.0;
+  double far_sum_ = 0.0;
   std::size_t catch_ups_ = 0, rebuilds_ = 0;
 };
 
@@ -1034,11 +1077,15 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   const double spot_diffusion_time = R * R * material.density * props.c_min / props.k_max;  // R²/α, fastest α
   std::optional<ActiveRegion> active;  // only when asked for: its grid holds every particle
   if (o.active_region)
-    active.emplace(bn, p0, source.reach(), o.active_margin > 0.0 ? o.active_margin : 2.0 * R + 3.0 * bn.d50,
-                   o.active_threshold,
+  {
+    const double margin = o.active_margin > 0.0 ? o.active_margin : 2.0 * R + 3.0 * bn.d50;
+    // The source's particles lie in the layer, or on the dense top a layer under it at most (HeatSource).
+    const double source_floor = res.reference_plane - bed.layer.thickness - margin;
+    active.emplace(bn, p0, source.reach(), margin, o.active_threshold,
                    o.active_depth > 0.0 ? res.reference_plane - o.active_depth
                                         : -std::numeric_limits<double>::infinity(),
-                   o.active_rebuild_steps, o.active_far_steps);
+                   source_floor, o.active_rebuild_steps, o.active_far_steps, o.active_far_tiers);
+  }
   std::vector<double> Q(n, 0.0);
   std::vector<std::uint32_t> receivers;
   std::vector<std::uint8_t> pool_mark(n, 0);
@@ -1128,10 +1175,11 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   };
   // The far part of the active region over its pending time (in pieces no longer than its particles' bound), then
   // its particles' states and track peaks.
-  auto far_catch_up = [&]() {
-    solver.step_far(active->pending(), active->far());
-    active->caught_up();
-    check_updated(active->far().particles);
+  auto far_catch_up = [&](bool all, double dt) {
+    active->catch_up(all, dt, [&](double pending, const thermal::Subset& tier) {
+      res.far_steps_taken += static_cast<std::size_t>(solver.step_far(pending, tier));
+      check_updated(tier.particles);
+    });
   };
   // Checkpoint and resume: the loop's whole state between two steps (each part's own transfer); what is not in it
   // is made again from the same inputs, as above.
@@ -1148,7 +1196,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     cooling.transfer(a);
     scatter.transfer(a);
     led.transfer(a);
-    a(res.steps), a(res.time_step), a(res.powder_share);
+    a(res.steps), a(res.time_step), a(res.powder_share), a(res.far_steps_taken);
     a(res.melt_pool_length), a(res.melt_pool_width), a(res.melt_pool_depth);
     a(res.final_melt_pool_length), a(res.final_melt_pool_width), a(res.final_melt_pool_depth);
     a.list(res.tracks, [&](TrackMeasure& m) {
@@ -1173,7 +1221,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
       receivers.clear();
       absorbed = source.deposit(c, P, Q, receivers);
       if (active) {
-        if (active->pending() > 0.0 && active->due(c, exposing, receivers)) far_catch_up();
+        if (active->pending() > 0.0 && active->due(c, exposing, receivers)) far_catch_up(true, 0.0);
         active->update(c, exposing, solver.temperature(), p0.temperature, receivers,
                        [&](std::uint32_t i) { return solver.particle_time_step(i); }, bound);
       }
@@ -1247,8 +1295,8 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
 
     // States, bonds, track peaks.
     check_updated(active ? active->subset().particles : all_indices);
-    // The far part before its pending time would pass its bound at the next step of this length.
-    if (active && active->pending() > 0.0 && active->pending() + dt > active->far_bound()) far_catch_up();
+    // The far tiers whose pending time would pass their bound at the next step of this length.
+    if (active && active->pending() > 0.0) far_catch_up(false, dt);
 
     if (t >= next_observe * (1.0 - 1e-9) || t >= t_end * (1.0 - 1e-12) || res.reached_stop_temperature) {
       observe(t, c, P);
@@ -1266,7 +1314,7 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
     }
     if (res.reached_stop_temperature) break;
   }
-  if (active && active->pending() > 0.0) far_catch_up();
+  if (active && active->pending() > 0.0) far_catch_up(true, 0.0);
   tracks.close(res.tracks);
   res.simulated_time = t_stop > 0.0 ? t_stop : t;
   res.integration_wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();

@@ -110,6 +110,9 @@ struct ScanOptions {
   // Multirate far field: active particles without a source whose own explicit bound is at least this many steps'
   // are integrated together in catch-up steps (scan.cpp, ActiveRegion); 1: every active particle every step.
   int active_far_steps = 1;
+  // Far tiers: tier t (1 … this) holds the far particles whose bound is at least active_far_steps^t steps', each
+  // tier caught up at its own bound.
+  int active_far_tiers = 1;
   // The active region's subsets are rebuilt at least every this many steps (a particle that became hot as an
   // endpoint of the core's links joins the core then; the beam's moves and switches rebuild them too).
   int active_rebuild_steps = 10;
@@ -203,7 +206,8 @@ struct ScanResult {
   std::size_t steps = 0, links = 0, bonds_formed = 0, melted = 0;
   double mean_active_particles = 0.0;  // integrated every step (the near part)
   double mean_far_particles = 0.0;     // in the far part's catch-up steps (multirate), per catch-up
-  std::size_t far_catch_ups = 0;
+  std::size_t far_catch_ups = 0;       // of all far tiers
+  std::size_t far_steps_taken = 0;     // explicit steps of the catch-ups (a catch-up is split to its particles' bound)
   std::size_t active_rebuilds = 0;    // of the active region's subsets
   double integration_wall_time = 0.0;  // s, the time loop only
   thermal::Solver::ImplicitWork implicit;  // the implicit steps' passes and CG iterations (cooling)

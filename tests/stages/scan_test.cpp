@@ -259,6 +259,46 @@ TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step)
         << "1.5 bounds in two steps are the two steps of 0.75";
 }
 
+// Far tiers (--active-far-tiers): the far particles split by their own bound, tier t at least far_steps^t steps,
+// each tier caught up at its own bound. The same scene as above: two steps' bound for the first tier and four tiers
+// against every particle every step and against one tier of two steps. The same peak and track within 0.5 %, the
+// ledger closed, and fewer particle updates (near particles times steps, plus far particles times their catch-up
+// steps) than the one tier, whose catch-ups, paced by its least bound, drag along the particles that could wait
+// longest. A link from a far particle to a particle outside the core whose own bound is shorter belongs to that
+// particle's tier, so every catch-up is within its particles' bound: one step each.
+TEST(Scan, far_tiers_keep_the_answer_with_fewer_particle_updates) {
+  const double d = 10e-6;
+  auto bed = lattice_bed(70, 16, 6, 3, d);
+  ScanMaterial m = constant_material();
+  m.properties = thermal::make_properties(
+      [](double T) { return T >= steel.liquidus ? 200.0 : T <= steel.solidus ? 20.0 : 110.0; },
+      [](double) { return 500.0; }, steel, 200.0, 12000.0, 1.0);
+  ScanOptions o;
+  o.active_region = true;
+  o.active_margin = 20e-6;
+  o.local_bound = true;
+  auto path = line_path({30e-6, 0.0}, {670e-6, 0.0}, 25.0, 0.5);
+  auto every = scan(bed, path, m, o);
+  o.active_far_steps = 2;
+  auto one = scan(bed, path, m, o);
+  o.active_far_tiers = 4;
+  auto tiers = scan(bed, path, m, o);
+  auto updates = [](const ScanResult& r) {
+    return r.mean_active_particles * static_cast<double>(r.steps) +
+           r.mean_far_particles * static_cast<double>(r.far_steps_taken);
+  };
+  std::printf("far tiers: Tmax %.2f / %.2f / %.2f K (4 tiers / 1 tier / every step), melted %zu / %zu / %zu; particle "
+              "updates %.3g / %.3g / %.3g; catch-ups %zu / %zu in %zu / %zu steps of them\n",
+              tiers.max_temperature, one.max_temperature, every.max_temperature, tiers.melted, one.melted, every.melted,
+              updates(tiers), updates(one), updates(every), tiers.far_catch_ups, one.far_catch_ups,
+              tiers.far_steps_taken, one.far_steps_taken);
+  ASSERT_GT(every.melted, 0u);
+  EXPECT_LT(updates(tiers), 0.8 * updates(one));
+  EXPECT_EQ(tiers.far_steps_taken, tiers.far_catch_ups) << "each catch-up within its particles' bound";
+  expect_the_same_pool(tiers, every, d, 5e-3, 0.005, 1e-9);
+  expect_the_same_pool(one, every, d, 5e-3, 0.005, 1e-9);
+}
+
 // The implicit solve's tolerances (--solve-temperature-error, --iteration-tolerance): a dense block of 16 x 16 x 16
 // cells of 10 µm of 316L (its k(T), c(T) and latent heat) at 1,800 K (molten) on a plate held at 303 K, cooled
 // through solidification to 473 K. The print's settings (0.1 K

@@ -303,13 +303,14 @@ nlohmann::json answers(const std::string& report_text) {
 // The scan, interrupted twice between time steps and resumed, ends where an uninterrupted scan ends: temperatures,
 // peaks, states, bonds and their solidification temperatures, the observables bit for bit, and the report's melt
 // pool, tracks and energy ledger; with the default explicit scheme on every particle, with the print's active
-// region, the local stability bound and a probe, and with the print's multirate far field and rebuild interval.
+// region, the local stability bound and a probe, and with the print's multirate far field (three tiers) and rebuild
+// interval.
 TEST(Resume, a_scan_interrupted_twice_and_resumed_ends_bit_identical_to_an_uninterrupted_one) {
   TrackScene scene;
   for (const std::string extra : {"", " --active-region --active-margin 50um --explicit-bound local "
                                        "--probe 0.5mm,0.3mm,0.03mm",
                                    " --active-region --active-margin 50um --explicit-bound local "
-                                   "--active-far-steps 8 --active-rebuild-steps 40"}) {
+                                   "--active-far-steps 4 --active-far-tiers 3 --active-rebuild-steps 40"}) {
     SCOPED_TRACE(extra);
     const fs::path out = scene.dir / "scan.vtkhdf", checkpoint = out.string() + ".checkpoint";
     const fs::path reference = scene.dir / "reference.vtkhdf";

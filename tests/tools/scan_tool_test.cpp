@@ -132,13 +132,15 @@ TEST(ScanTool, wrong_unit_and_step_above_stability_bound_are_usage_errors) {
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("stability"), std::string::npos);
   EXPECT_FALSE(fs::exists(dir / "out.vtkhdf"));
-  // The far field without the active region it divides, or with the implicit scheme: refused, not ignored.
-  for (const std::string extra : {" --active-far-steps 8", " --active-region --active-far-steps 8 --scheme implicit"}) {
+  // The far field without the active region it divides, or with the implicit scheme, and far tiers without the far
+  // field's steps that set them: refused, not ignored.
+  for (const std::string extra : {" --active-far-steps 8", " --active-region --active-far-steps 8 --scheme implicit",
+                                  " --active-region --active-far-tiers 3"}) {
     r = test::run_tool("lpbf-scan", (dir / "bed.vtkhdf").string() + " --gcode - -o " + (dir / "out.vtkhdf").string() +
                                         extra,
                        gcode);
     EXPECT_EQ(r.exit_code, 2) << extra;
-    EXPECT_NE(r.err.find("--active-far-steps"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--active-far-"), std::string::npos) << r.err;
     EXPECT_FALSE(fs::exists(dir / "out.vtkhdf"));
   }
 }
