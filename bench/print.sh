@@ -1,6 +1,6 @@
 #!/bin/bash
 # The default print, timed end to end, beside the same print on the code path before the performance options of
-# 2026-12-24 (issue 12): the multirate far field (active-far-steps), the active region's rebuild interval
+# 2026-12-24 (issue 12): the multirate far field (active-far-steps, active-far-tiers), the active region's rebuild interval
 # (active-rebuild-steps), the coolings' temperature tolerances (solve-temperature-error, iteration-tolerance), the
 # coolings' threads (threads) and the stress equilibrium's tolerance ([stress] tolerance) taken out of data/cases/print/print.toml, so every one of
 # them is back at its default, and the coolings' max-step-change back at 200 K, one stage at a time as the print
@@ -22,7 +22,7 @@ before_config=$out/print-before.toml
 /usr/bin/python3 - data/cases/print/print.toml "$before_config" <<'PY'
 import re, sys
 src, dst = sys.argv[1], sys.argv[2]
-drop = ("active-far-steps", "active-rebuild-steps", "solve-temperature-error", "iteration-tolerance", "tolerance",
+drop = ("active-far-steps", "active-far-tiers", "active-rebuild-steps", "solve-temperature-error", "iteration-tolerance", "tolerance",
         "threads")
 out, dropping = [], False
 for line in open(src):
@@ -39,7 +39,7 @@ for line in open(src):
     out.append(line)
 open(dst, "w").write("".join(out))
 PY
-for key in active-far-steps active-rebuild-steps solve-temperature-error iteration-tolerance tolerance threads; do
+for key in active-far-steps active-far-tiers active-rebuild-steps solve-temperature-error iteration-tolerance tolerance threads; do
   if grep -q "^$key" "$before_config"; then
     echo "bench/print.sh: $key is still in $before_config" >&2
     exit 1
