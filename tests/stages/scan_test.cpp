@@ -204,26 +204,41 @@ TEST(Scan, active_depth_leaves_the_cold_depths_out_and_keeps_the_answer) {
   expect_the_same_pool(shallow, whole, d, 1e-2, 0.01, 1e-6);
 }
 
+// The far field's scene: a 10 µm lattice (6 substrate and 3 powder rows) under a 25 W track at 0.5 m/s, with a melt
+// 10x as conductive as the solid, the active region and the local bound.
+struct FarFieldScene {
+  double d = 10e-6;
+  io::StageFile bed = lattice_bed(70, 16, 6, 3, d);
+  ScanMaterial m = [] {
+    ScanMaterial m = constant_material();
+    m.properties = thermal::make_properties(
+        [](double T) { return T >= steel.liquidus ? 200.0 : T <= steel.solidus ? 20.0 : 110.0; },
+        [](double) { return 500.0; }, steel, 200.0, 12000.0, 1.0);
+    return m;
+  }();
+  ScanOptions o = [] {
+    ScanOptions o;
+    o.active_region = true;
+    o.active_margin = 20e-6;
+    o.local_bound = true;
+    return o;
+  }();
+  io::LaserPath path = line_path({30e-6, 0.0}, {670e-6, 0.0}, 25.0, 0.5);
+  ScanResult run() const { return scan(bed, path, m, o); }
+};
+
 // The multirate far field (--active-far-steps): with a melt 10x as conductive as the solid (as a melt factor
 // makes it), the melt's particles set the step, and the active particles away from the beam, whose own bound is many
 // such steps, are integrated in catch-up steps. Against the same run without it: the same peak and track within
 // 0.5 %, the ledger closed, fewer particles integrated per step, the same with the subsets rebuilt 4x less often, and
 // every far catch-up split into steps within its particles' own bound.
 TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step) {
-  const double d = 10e-6;
-  auto bed = lattice_bed(70, 16, 6, 3, d);
-  ScanMaterial m = constant_material();
-  m.properties = thermal::make_properties(
-      [](double T) { return T >= steel.liquidus ? 200.0 : T <= steel.solidus ? 20.0 : 110.0; },
-      [](double) { return 500.0; }, steel, 200.0, 12000.0, 1.0);
-  ScanOptions o;
-  o.active_region = true;
-  o.active_margin = 20e-6;
-  o.local_bound = true;
-  auto path = line_path({30e-6, 0.0}, {670e-6, 0.0}, 25.0, 0.5);
-  auto every = scan(bed, path, m, o);
+  FarFieldScene scene;
+  const double d = scene.d;
+  ScanOptions& o = scene.o;
+  auto every = scene.run();
   o.active_far_steps = 8;
-  auto multi = scan(bed, path, m, o);
+  auto multi = scene.run();
   std::printf("far field: Tmax %.2f / %.2f K, width %.2f / %.2f um, depth %.2f / %.2f um, melted %zu / %zu; "
               "near %.0f + far %.0f (%zu catch-ups in %zu steps) against %.0f a step\n",
               multi.max_temperature, every.max_temperature, multi.track_median.width * 1e6,
@@ -237,7 +252,7 @@ TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step)
   expect_the_same_pool(multi, every, d, 5e-3, 0.005, 1e-9);
   // Rebuilt every 40 steps instead of 10 (the print's setting): fewer rebuilds, the same answer.
   o.active_rebuild_steps = 40;
-  auto sparse = scan(bed, path, m, o);
+  auto sparse = scene.run();
   std::printf("rebuilt every 40 steps: %zu rebuilds against %zu, Tmax %.2f K, width %.2f um, melted %zu\n",
               sparse.active_rebuilds, multi.active_rebuilds, sparse.max_temperature, sparse.track_median.width * 1e6,
               sparse.melted);
@@ -267,22 +282,14 @@ TEST(Scan, far_field_catch_up_steps_keep_the_answer_with_fewer_particles_a_step)
 // longest. A link from a far particle to a particle outside the core whose own bound is shorter belongs to that
 // particle's tier, so every catch-up is within its particles' bound: one step each.
 TEST(Scan, far_tiers_keep_the_answer_with_fewer_particle_updates) {
-  const double d = 10e-6;
-  auto bed = lattice_bed(70, 16, 6, 3, d);
-  ScanMaterial m = constant_material();
-  m.properties = thermal::make_properties(
-      [](double T) { return T >= steel.liquidus ? 200.0 : T <= steel.solidus ? 20.0 : 110.0; },
-      [](double) { return 500.0; }, steel, 200.0, 12000.0, 1.0);
-  ScanOptions o;
-  o.active_region = true;
-  o.active_margin = 20e-6;
-  o.local_bound = true;
-  auto path = line_path({30e-6, 0.0}, {670e-6, 0.0}, 25.0, 0.5);
-  auto every = scan(bed, path, m, o);
+  FarFieldScene scene;
+  const double d = scene.d;
+  ScanOptions& o = scene.o;
+  auto every = scene.run();
   o.active_far_steps = 2;
-  auto one = scan(bed, path, m, o);
+  auto one = scene.run();
   o.active_far_tiers = 4;
-  auto tiers = scan(bed, path, m, o);
+  auto tiers = scene.run();
   auto updates = [](const ScanResult& r) {
     return r.mean_active_particles * static_cast<double>(r.steps) +
            r.mean_far_particles * static_cast<double>(r.far_steps_taken);
