@@ -378,8 +378,8 @@ class ActiveRegion {
   }
 
  private:
-  // One part of the network: its subset, its membership flags (build's scratch), its pending time and the smallest
-  // own bound of its core at the build (far tiers).
+  // One part of the network: its subset, its membership flags (build's scratch), its pending time and, for a far
+  // tier, the smallest own bound at the build of the particles its subset holds (its core and their endpoints).
   struct Tier {
     thermal::Subset set;
     std::vector<std::uint8_t> in;
