@@ -53,7 +53,7 @@ HeatSource::HeatSource(const Particles& p, thermal::BedNetwork& bn, const HeatSo
   // dense surface: the column has no absorber under the layer (the layer keeps Gusarov's q(λ)), and its own melt
   // becomes its dense top (melted()).
   if (has_layer_) {
-    const double reach = top - 2.0 * thickness;
+    const double reach = substrate_reach();
     no_substrate_.assign(nc, 0);
     for (std::size_t c = 0; c < nc; ++c)
       if (dense_top_[c] >= 0 && dense_height_[c] < reach) {

@@ -80,6 +80,9 @@ class HeatSource {
   double optical_thickness() const { return lambda_; }
   double porosity() const { return porosity_; }
   double reach() const;                             // m, radius of the beam's support
+  // The lowest a column's dense top may lie and still be the layer's substrate (absorb under the layer): one layer
+  // thickness under the layer's bottom. No particle deeper receives the beam.
+  double substrate_reach() const { return bn_.layer_top - 2.0 * bn_.layer_thickness; }
   double wall_height() const { return wall_height_; }  // m, H = (1 − φ) L of the reflection's capture (0: off)
 
   // What melting has changed (the powder cover, the dense tops, the weights), for a scan's checkpoint

@@ -1079,8 +1079,8 @@ ScanResult scan(const io::StageFile& bed_in, const io::LaserPath& path, const Sc
   if (o.active_region)
   {
     const double margin = o.active_margin > 0.0 ? o.active_margin : 2.0 * R + 3.0 * bn.d50;
-    // The source's particles lie in the layer, or on the dense top a layer under it at most (HeatSource).
-    const double source_floor = res.reference_plane - bed.layer.thickness - margin;
+    // The source's particles lie in the layer, or on a dense top no deeper than its substrate reach (HeatSource).
+    const double source_floor = source.substrate_reach() - margin;
     active.emplace(bn, p0, source.reach(), margin, o.active_threshold,
                    o.active_depth > 0.0 ? res.reference_plane - o.active_depth
                                         : -std::numeric_limits<double>::infinity(),
