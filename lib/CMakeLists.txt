@@ -54,6 +54,6 @@ target_compile_definitions(lpbf PRIVATE LPBF_DATA_DIR="${CMAKE_SOURCE_DIR}/data"
                                         LPBF_DATA_FROM_BIN="${LPBF_DATA_FROM_BIN}")
 target_link_libraries(lpbf
   PUBLIC Eigen3::Eigen CLI11::CLI11 nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE lpbf_cgal ${POLYCLIPPING_LIBRARY} ${HDF5_C_LIBRARIES} tomlplusplus::tomlplusplus ${VTK_LIBRARIES})
+  PRIVATE lpbf_cgal ${POLYCLIPPING_LIBRARY} ${HDF5_C_LIBRARIES} ZLIB::ZLIB tomlplusplus::tomlplusplus ${VTK_LIBRARIES})
 target_include_directories(lpbf SYSTEM PRIVATE ${HDF5_C_INCLUDE_DIRS} ${POLYCLIPPING_INCLUDE_DIR})
 target_compile_definitions(lpbf PRIVATE ${HDF5_C_DEFINITIONS})

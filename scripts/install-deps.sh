@@ -13,7 +13,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake make git pkg-config ccache
-  libeigen3-dev libcgal-dev libhdf5-dev libcli11-dev libvtk9-dev libgtest-dev libbenchmark-dev
+  libeigen3-dev libcgal-dev libhdf5-dev zlib1g-dev libcli11-dev libvtk9-dev libgtest-dev libbenchmark-dev
   nlohmann-json3-dev libtomlplusplus-dev libpolyclipping-dev
   gnuplot-nox hdf5-tools python3 python3-h5py python3-numpy libsuitesparse-dev calculix-ccx
   libopenblas0-serial

@@ -3,6 +3,7 @@
 // Internal to lib/io, the only code that includes HDF5.
 #pragma once
 #include <hdf5.h>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cstring>
@@ -51,6 +52,27 @@ struct SilenceHdf5 {
 };
 inline const SilenceHdf5 silence_hdf5;
 
+// Whether a dataset of `count` values of `size` bytes is worth HDF5's shuffle + deflate filters: when three samples
+// of it (its start, middle and end, 4,096 values each), byte-shuffled as the filter does, deflate to at most 2/3 of
+// their size at zlib's fastest level. Measured on the print's layer-6 bed (docs/FORMAT.md, "Compression"): its
+// float64 fields (positions, temperatures, masses, radii) deflate only 1.2-1.4:1 and took 80 % of the writing's
+// deflate time; the integer, state and constant fields deflate 4-800:1 in a few ms.
+inline bool worth_deflating(const void* data, std::size_t count, std::size_t size) {
+  constexpr std::size_t sample = 4096;
+  if (count == 0 || size == 0) return false;
+  if (count <= 3 * sample || size == 1) return true;  // small, or bytes: deflating costs nothing worth saving
+  const auto* bytes = static_cast<const unsigned char*>(data);
+  std::vector<unsigned char> shuffled(3 * sample * size);
+  std::size_t at = 0;
+  for (const std::size_t first : {std::size_t{0}, (count - sample) / 2, count - sample})
+    for (std::size_t b = 0; b < size; ++b)
+      for (std::size_t e = 0; e < sample; ++e) shuffled[at++] = bytes[(first + e) * size + b];
+  uLongf packed = compressBound(static_cast<uLong>(shuffled.size()));
+  std::vector<unsigned char> out(packed);
+  if (compress2(out.data(), &packed, shuffled.data(), static_cast<uLong>(shuffled.size()), 1) != Z_OK) return true;
+  return 3 * packed <= 2 * shuffled.size();
+}
+
 struct Writer {
   std::string file;  // for messages
 
@@ -95,7 +117,8 @@ struct Writer {
     if (!a.valid() || H5Awrite(a.get(), mem_type, values.data()) < 0) fail(std::string("attribute ") + name);
   }
 
-  // A dataset of `rows` x `cols` (cols = 0: rank 1), chunked + shuffle + deflate 4 when non-empty.
+  // A dataset of `rows` x `cols` (cols = 0: rank 1), chunked when non-empty, and shuffled + deflated (level 4)
+  // when it pays: see worth_deflating.
   void dataset(hid_t parent, const char* name, hid_t file_type, hid_t mem_type, const void* data, hsize_t rows,
                hsize_t cols, const char* unit) const {
     hsize_t dims[2] = {rows, cols};
@@ -105,8 +128,10 @@ struct Writer {
     if (rows > 0) {
       hsize_t chunk[2] = {std::min<hsize_t>(rows, 65536), cols};
       H5Pset_chunk(plist.get(), rank, chunk);
-      H5Pset_shuffle(plist.get());
-      H5Pset_deflate(plist.get(), 4);
+      if (worth_deflating(data, rows * std::max<hsize_t>(cols, 1), H5Tget_size(mem_type))) {
+        H5Pset_shuffle(plist.get());
+        H5Pset_deflate(plist.get(), 4);
+      }
     }
     Handle d(H5Dcreate2(parent, name, file_type, space.get(), H5P_DEFAULT, plist.get(), H5P_DEFAULT), H5Dclose);
     if (!d.valid()) fail(std::string("dataset ") + name);

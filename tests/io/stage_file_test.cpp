@@ -9,6 +9,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <random>
 
 #include "core/error.hpp"
 #include "io/stage_file.hpp"
@@ -233,4 +234,35 @@ TEST(StageFile, InvalidParticlesAreNotWritten) {
   std::size_t files = 0;
   for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir.path())) ++files;
   EXPECT_EQ(files, 0u);
+}
+
+// A dataset is deflated when a sample of it deflates to 2/3 or less (hdf5_writer.hpp, worth_deflating): random
+// positions (float64, 1.1:1) are stored as they are, a bed at one temperature and its states deflated; both read
+// back exactly and keep ParaView's view.
+TEST(StageFile, OnlyDatasetsThatDeflateWellAreDeflated) {
+  lpbf::test::TempDir dir;
+  const auto path = dir / "bed.vtkhdf";
+  io::StageFile f = sample_file(0);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1e-3);
+  for (int i = 0; i < 20000; ++i)
+    f.particles.add(Vec3(u(rng), u(rng), u(rng)), 1.5e-5, 1e-10, 303.0, State::powder, 1000 + i, 0, 0);
+  io::write_stage_file(path, f);
+  auto filters = [&](const char* name) {
+    hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    hid_t d = H5Dopen2(file, name, H5P_DEFAULT);
+    hid_t plist = H5Dget_create_plist(d);
+    const int n = H5Pget_nfilters(plist);
+    H5Pclose(plist);
+    H5Dclose(d);
+    H5Fclose(file);
+    return n;
+  };
+  EXPECT_EQ(filters("/VTKHDF/Points"), 0);
+  EXPECT_EQ(filters("/VTKHDF/PointData/temperature"), 2);  // shuffle + deflate
+  EXPECT_EQ(filters("/VTKHDF/PointData/state"), 2);
+  const auto read = io::read_stage_file(path);
+  EXPECT_EQ(read.particles.position, f.particles.position);
+  EXPECT_EQ(read.particles.temperature, f.particles.temperature);
+  EXPECT_EQ(read.particles.state, f.particles.state);
 }
