@@ -434,14 +434,12 @@ class ActiveRegion {
       tier.in[i] = 1;
       tier.set.particles.push_back(i);
     };
-    const auto& net = bn_.network;
     for (const std::uint32_t i : core) {
       const std::size_t ti = tier_of(mark_[i]);
       Tier& tier = tiers_[ti];
       add_to(tier, i);
       for (std::uint32_t a = bn_.adj_start[i]; a < bn_.adj_start[i + 1]; ++a) {
-        const std::uint32_t l = bn_.adj[a];
-        const std::uint32_t j = net.li[l] == i ? net.lj[l] : net.li[l];
+        const std::uint32_t l = bn_.adj[a], j = bn_.adj_nb[a];
         const std::uint8_t mj = mark_[j];
         Tier* owner = &tier;
         if (mj == 1 || mj >= 3) {  // between two core particles: the lower tier's (from its end)

@@ -1362,11 +1362,14 @@ BedNetwork build_bed_network(const io::StageFile& bed, const BedNetworkOptions& 
   }
   for (std::size_t i = 0; i < n; ++i) bn.adj_start[i + 1] += bn.adj_start[i];
   bn.adj.resize(bn.adj_start[n]);
+  bn.adj_nb.resize(bn.adj_start[n]);
   {
     std::vector<std::uint32_t> fill(bn.adj_start.begin(), bn.adj_start.end() - 1);
     for (std::size_t l = 0; l < net.links(); ++l) {
-      bn.adj[fill[net.li[l]]++] = static_cast<std::uint32_t>(l);
-      bn.adj[fill[net.lj[l]]++] = static_cast<std::uint32_t>(l);
+      const std::uint32_t a = fill[net.li[l]]++, b = fill[net.lj[l]]++;
+      bn.adj[a] = bn.adj[b] = static_cast<std::uint32_t>(l);
+      bn.adj_nb[a] = net.lj[l];
+      bn.adj_nb[b] = net.li[l];
     }
   }
   bn.exposed = bn.surface.top;

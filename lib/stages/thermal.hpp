@@ -425,6 +425,7 @@ struct BedNetwork {
   SurfaceGrid surface;
   std::vector<double> link_length;                   // m, per link
   std::vector<std::uint32_t> adj_start, adj;         // the links of particle i: adj[adj_start[i] .. adj_start[i+1])
+  std::vector<std::uint32_t> adj_nb;                 // the other end of each adj entry's link (no li/lj lookup)
   std::vector<std::vector<std::uint32_t>> baths_of;  // the baths of each particle
   std::vector<std::int32_t> surface_index;           // each particle's entry in Network::surface_*, or -1
   std::vector<std::int64_t> exposed;                 // per surface column: the particle its area belongs to
