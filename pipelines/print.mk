@@ -44,10 +44,10 @@ Q := $(if $(filter yes,$(PRINT_VERBOSE)),,@)
 print_resume := $(if $(filter yes,$(PRINT_RESUME)),--resume)
 print_fidelity := $(if $(PRINT_FIDELITY),--fidelity $(PRINT_FIDELITY))
 # Stages in print order: 1 slicing; layer k's deposit, scrape, scan, cool (, stress) from 2 + (k-1) S, S stages a
-# layer; then the part's extraction (and its stress).
+# layer; then the part's extraction (the finished part's stress comes with the last layer's).
 PRINT_T0 := $(shell date +%s)
 PRINT_S := $(if $(filter yes,$(PRINT_STRESS)),5,4)
-PRINT_TOTAL := $(shell expr 2 + $(PRINT_LAYERS) \* $(PRINT_S) + $(if $(filter yes,$(PRINT_STRESS)),1,0))
+PRINT_TOTAL := $(shell expr 2 + $(PRINT_LAYERS) \* $(PRINT_S))
 print_stage = $(shell expr 2 + \( $(1) - 1 \) \* $(PRINT_S) + $(2))
 # $(call print_progress,STAGE,WHAT)
 print_progress = $(if $(filter yes,$(PRINT_PROGRESS)),@sh $(HERE)pipelines/progress.sh $(PRINT_RUN) $(PRINT_T0) $(1) \
@@ -95,14 +95,19 @@ $(PRINT_RUN)/L$(1).cooled.vtkhdf $(PRINT_RUN)/L$(1).cooled.json &: $(PRINT_RUN)/
 	$(Q)$(BIN)/lpbf-cool $$< --config $(PRINT_CONFIG) $(print_fidelity) $(print_resume) -o $(PRINT_RUN)/L$(1).cooled.vtkhdf \
 		--report $(PRINT_RUN)/L$(1).cooled.json --quiet
 
-# The stress after layer k's cooling, carrying layer k-1's state forward.
-$(PRINT_RUN)/L$(1).stressed.vtkhdf $(PRINT_RUN)/L$(1).stressed.json $(PRINT_RUN)/L$(1).stress.csv &: \
+# The stress after layer k's cooling, carrying layer k-1's state forward. The last layer's run also makes the
+# finished part: its state cooled on the plate to 293 K, then cut from it (lpbf-stress --part: what a second run
+# with --previous L<n>.stressed.vtkhdf --temperature 293K --release gives, the clamped stiffness factorised once).
+$(PRINT_RUN)/L$(1).stressed.vtkhdf $(PRINT_RUN)/L$(1).stressed.json $(PRINT_RUN)/L$(1).stress.csv $(call print_part,$(1)) &: \
 		$(PRINT_RUN)/L$(1).cooled.vtkhdf $(call print_stress_floor,$(1)) $(PRINT_CONFIG) $(BIN)/lpbf-stress
-	$(call print_progress,$(call print_stage,$(1),4),layer $(1)/$(PRINT_LAYERS) stress)
+	$(call print_progress,$(call print_stage,$(1),4),layer $(1)/$(PRINT_LAYERS) stress$(if $(call print_part,$(1)), and the part at 293 K released from the plate))
 	$(Q)$(BIN)/lpbf-stress $$< --config $(PRINT_CONFIG) $(if $(call print_stress_floor,$(1)),--previous $(call print_stress_floor,$(1))) $(print_resume) \
 		-o $(PRINT_RUN)/L$(1).stressed.vtkhdf --report $(PRINT_RUN)/L$(1).stressed.json \
-		--profile $(PRINT_RUN)/L$(1).stress.csv --quiet
+		--profile $(PRINT_RUN)/L$(1).stress.csv $(if $(call print_part,$(1)),--part $(PRINT_RUN)/part.stressed.vtkhdf \
+		--part-report $(PRINT_RUN)/part.stressed.json --part-profile $(PRINT_RUN)/part.stress.csv --part-temperature 293K) --quiet
 endef
+# The finished part's files, made by the last layer's stress run.
+print_part = $(if $(filter $(PRINT_LAYERS),$(1)),$(PRINT_RUN)/part.stressed.vtkhdf $(PRINT_RUN)/part.stressed.json $(PRINT_RUN)/part.stress.csv)
 print_stress_floor = $(if $(filter 1,$(1)),,$(PRINT_RUN)/L$(shell expr $(1) - 1).stressed.vtkhdf)
 $(foreach k,$(PRINT_K),$(eval $(call PRINT_LAYER,$(k))))
 
@@ -113,14 +118,6 @@ $(PRINT_RUN)/part.vtkhdf $(PRINT_RUN)/part.json $(PRINT_RUN)/part.stl &: $(PRINT
 	$(call print_progress,$(call print_stage,$(PRINT_LAYERS),$(PRINT_S)),part extraction)
 	$(Q)$(BIN)/lpbf-extract $(PRINT_LAST) --stl $(PRINT_PART) --config $(PRINT_CONFIG) -o $(PRINT_RUN)/part.vtkhdf \
 		--surface $(PRINT_RUN)/part.stl --report $(PRINT_RUN)/part.json --quiet
-
-# The finished part: the last layer's stress state cooled to room temperature, then cut from the plate.
-$(PRINT_RUN)/part.stressed.vtkhdf $(PRINT_RUN)/part.stressed.json $(PRINT_RUN)/part.stress.csv &: \
-		$(PRINT_LAST) $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf $(PRINT_CONFIG) $(BIN)/lpbf-stress
-	$(call print_progress,$(PRINT_TOTAL),part at 293 K released from the plate)
-	$(Q)$(BIN)/lpbf-stress $(PRINT_LAST) --config $(PRINT_CONFIG) --previous $(PRINT_RUN)/L$(PRINT_LAYERS).stressed.vtkhdf --temperature 293K $(print_resume) \
-		--release -o $(PRINT_RUN)/part.stressed.vtkhdf --report $(PRINT_RUN)/part.stressed.json \
-		--profile $(PRINT_RUN)/part.stress.csv --quiet
 
 PRINT_STRESS_LAYERS := $(if $(filter yes,$(PRINT_STRESS)),$(foreach k,$(PRINT_K),$(PRINT_RUN)/L$(k).stressed.json))
 PRINT_STRESS_PART := $(if $(filter yes,$(PRINT_STRESS)),$(PRINT_RUN)/part.stressed.json)

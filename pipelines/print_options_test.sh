@@ -2,8 +2,8 @@
 # Test of the print's PRINT_FIDELITY and PRINT_RESUME (pipelines/print.mk), on the commands make would run
 # (make -n, nothing runs): without them every deposit takes --method geometric and no stage --fidelity or
 # --resume; PRINT_FIDELITY=fast gives deposit, scan and cool --fidelity fast and leaves the method to the preset
-# (PRINT_METHOD still wins); PRINT_RESUME=yes gives the 25 deposit, scan, cool and stress commands of 6 layers
-# --resume; `make -f Makefile.workflow print` runs its sub-make two stages at a time (-j2), PRINT_JOBS=1 one at a
+# (PRINT_METHOD still wins); PRINT_RESUME=yes gives the 24 deposit, scan, cool and stress commands of 6 layers
+# --resume (the finished part comes with the last layer's stress, lpbf-stress --part); `make -f Makefile.workflow print` runs its sub-make two stages at a time (-j2), PRINT_JOBS=1 one at a
 # time, and leaves a -j of the caller's alone. Exits non-zero on a mismatch.
 set -eu
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -23,7 +23,8 @@ PATTERN="lpbf-deposit.*--method dem"; [ "$(count PRINT_FIDELITY=fast PRINT_METHO
   fail "PRINT_METHOD does not override the preset"
 PATTERN="lpbf-stress.*--fidelity"; [ "$(count PRINT_FIDELITY=fast)" = 0 ] || fail "lpbf-stress has no presets"
 
-PATTERN="--resume"; [ "$(count PRINT_RESUME=yes)" = 25 ] || fail "PRINT_RESUME=yes: not 25 stages with --resume"
+PATTERN="--resume"; [ "$(count PRINT_RESUME=yes)" = 24 ] || fail "PRINT_RESUME=yes: not 24 stages with --resume"
+PATTERN="lpbf-stress.*--part "; [ "$(count)" = 1 ] || fail "not one stress run (the last layer's) making the finished part"
 
 # The workflow target's sub-make (the line that calls print-run), as make -n prints it.
 submake() { make -s -n -C "$here" -f Makefile.workflow "$@" PRINT_RUN="$dir/run" 2>/dev/null | grep -- "-f Makefile.workflow print-run" | head -1; }

@@ -11,6 +11,7 @@
 #include "cli/tool.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
+#include "core/version.hpp"
 #include "io/stage_file.hpp"
 #include "physics/material.hpp"
 #include "stages/stress.hpp"
@@ -27,14 +28,91 @@ std::string default_cache_dir() {
   return {};
 }
 
+// The run's figures (the report's body; the tool adds its name, version and peak memory).
+void fill_report(nlohmann::json& r, const stages::StressResult& res, const stages::StressOptions& o) {
+  r["youngs_modulus_Pa"] = o.material.youngs_modulus;
+  r["poisson_ratio"] = o.material.poisson_ratio;
+  r["thermal_expansion_per_K"] = o.material.thermal_expansion;
+  r["plasticity"] = o.plasticity && !o.material.yield_table.empty();
+  if (!o.material.yield_table.empty()) r["yield_stress_293K_Pa"] = o.material.yield_stress(293.0);
+  r["calibration"] = nlohmann::json::parse(stages::calibration_json(res.calibration));
+  r["calibrated_here"] = res.calibrated_here;
+  r["model_youngs_modulus_Pa"] = res.calibration.youngs_modulus;
+  r["model_poisson_ratio"] = res.calibration.poisson_ratio;
+  r["body_particles"] = res.body_particles;
+  r["part_particles"] = res.part_particles;
+  r["substrate_particles"] = res.substrate_particles;
+  r["clamped_particles"] = res.clamped_particles;
+  r["bonds"] = res.bonds;
+  r["springs"] = res.springs;
+  r["dropped_particles"] = res.dropped_particles;
+  r["floating_pieces"] = res.floating_pieces;
+  r["born_particles"] = res.born_particles;
+  r["born_springs"] = res.born_springs;
+  r["yielding_springs"] = res.yielding_springs;
+  r["cell_packing"] = res.cell_packing;
+  r["substrate_spring_factor"] = res.substrate_spring_factor;
+  r["solver"] = {{"increments", res.increments},
+                 {"method", "nonlinear conjugate gradients (Polak-Ribiere+)"},
+                 {"preconditioner", res.preconditioner},
+                 {"iterations", res.iterations},
+                 {"residual_evaluations", res.residual_evaluations},
+                 {"line_search_evaluations", res.line_search_evaluations},
+                 {"relative_residual", res.residual},
+                 {"tolerance", o.tolerance},
+                 {"converged", res.converged},
+                 {"factorisation_s", res.factorisation_time},
+                 {"solve_s", res.solve_time}};
+  r["max_von_mises_Pa"] = res.max_von_mises;
+  r["mean_von_mises_Pa"] = res.mean_von_mises;
+  r["mean_stress_Pa"] = res.mean_stress;
+  r["max_plastic_strain"] = res.max_plastic_strain;
+  r["max_displacement_m"] = res.max_displacement;
+  r["p99_von_mises_Pa"] = res.p99_von_mises;
+  r["shape_distortion_m"] = res.shape_distortion;
+  r["rms_shape_distortion_m"] = res.rms_shape_distortion;
+  if (res.distortion_after_release) {
+    r["distortion_after_release_m"] = *res.distortion_after_release;
+    r["rms_distortion_after_release_m"] = *res.rms_distortion_after_release;
+    r["dropped_at_release"] = res.dropped_at_release;
+  }
+  r["wall_time_s"] = res.wall_time;
+}
+
+// The part's stress against height, as CSV, into a file that appears only when committed.
+void write_profile(const std::string& path, const stages::StressResult& res, std::optional<AtomicFile>& csv) {
+  if (path.empty()) return;
+  csv.emplace(path);
+  std::ofstream f(csv->temp_path());
+  f << "# lpbf-stress: the part's mean stress against height (bins of one median diameter)\n"
+       "z_m,particles,sxx_Pa,syy_Pa,szz_Pa,syz_Pa,sxz_Pa,sxy_Pa,von_mises_Pa\n";
+  f.precision(9);
+  for (const auto& row : res.profile) {
+    f << row.z << "," << row.particles;
+    for (double c : row.stress) f << "," << c;
+    f << "," << row.von_mises << "\n";
+  }
+  if (!f) throw Error(path + ": cannot write");
+}
+
+std::string summary(const stages::StressResult& res) {
+  return std::to_string(res.part_particles) + " part particles, max von Mises " +
+         std::to_string(res.max_von_mises / 1e6) + " MPa, mean " + std::to_string(res.mean_von_mises / 1e6) + " MPa" +
+         (res.distortion_after_release
+              ? ", distortion after release " + std::to_string(*res.distortion_after_release * 1e6) + " um"
+              : std::string());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   cli::Tool tool("stress", "Residual stress, distortion and stiffness of the printed part from its bonded particles");
   auto& app = tool.app();
   std::string input, output, previous_path, material_name, clamp = "bottom", plasticity = "perfect", calibration_path,
-                                                         profile_path, cache_dir = default_cache_dir();
-  double temperature = 0.0, margin = 0.05e-3, substrate_T = 0.0, max_increment = 500.0, tolerance = 1e-5;
+                                                         profile_path, cache_dir = default_cache_dir(), part_path,
+                                                         part_report_path, part_profile_path;
+  double temperature = 0.0, margin = 0.05e-3, substrate_T = 0.0, max_increment = 500.0, tolerance = 1e-5,
+         part_temperature = 293.0;
   bool release = false, no_cache = false, resume = false;
   app.add_option("BED", input, "A stage file with bonds (in a print: the cooled bed of the layer)")->required();
   app.add_option("-o,--output", output, "The stress file (.vtkhdf, stage 'stress')")->required();
@@ -64,14 +142,32 @@ int main(int argc, char** argv) {
                     "Largest temperature change of one load increment (plasticity)");
   app.add_option("--tolerance", tolerance, "Equilibrium: residual force over internal force")->capture_default_str();
   cli::add_resume_flag(app, resume, "between two load increments");
+  app.add_option("--part", part_path,
+                 "Also the finished part: this run's state cooled on the plate to --part-temperature, then released "
+                 "from it, into FILE (what a second run with --previous OUTPUT --temperature T --release gives; the "
+                 "clamped stiffness is factorised once for both)")
+      ->type_name("FILE");
+  app.add_option("--part-report", part_report_path, "The finished part's report (JSON), with --part")->type_name("FILE");
+  app.add_option("--part-profile", part_profile_path, "The finished part's stress against height (CSV), with --part")
+      ->type_name("FILE");
+  cli::add_quantity(app, "--part-temperature", part_temperature, units::temperature,
+                    "Temperature the finished part (--part) is cooled to before its release");
 
   return tool.run(argc, argv, [&](cli::Tool& t) {
     std::vector<fs::path> inputs{input};
     if (!previous_path.empty()) inputs.push_back(previous_path);
     if (!calibration_path.empty()) inputs.push_back(calibration_path);
     std::vector<fs::path> outputs{output};
-    if (!profile_path.empty()) outputs.push_back(profile_path);
+    for (const std::string* path : {&profile_path, &part_path, &part_report_path, &part_profile_path})
+      if (!path->empty()) outputs.push_back(*path);
     t.check_outputs(inputs, outputs);
+    if (part_path.empty() && (!part_report_path.empty() || !part_profile_path.empty()))
+      throw UsageError("--part-report and --part-profile describe the finished part: they need --part FILE");
+    if (!part_path.empty() && release)
+      throw UsageError("--part releases the part after this run's clamped state: it cannot follow --release");
+    if (!part_path.empty() && clamp != "bottom")
+      throw UsageError("--part cuts the part from the plate it is clamped to: it needs --clamp bottom");
+    if (!(part_temperature > 0.0)) throw UsageError("--part-temperature must be positive");
     if (!(max_increment > 0.0)) throw UsageError("--max-increment must be positive");
     if (!(tolerance > 0.0 && tolerance < 1e-2)) throw UsageError("--tolerance must lie in (0, 0.01)");
     if (temperature < 0.0) throw UsageError("--temperature must be positive");
@@ -112,83 +208,55 @@ int main(int argc, char** argv) {
     o.checkpoint = resumable.checkpointing();
     cli::Progress progress("stress", 1.0, t.quiet());
     o.progress = [&](double f) { progress.update(f); };
+    mechanics::FactorCache factors;
+    o.factor_cache = &factors;
     auto res = resumable.run([&] { return stages::stress(bed, previous ? &*previous : nullptr, o); });
-    progress.finish();
     res.bed.provenance = t.provenance(inputs);
     res.bed.parameters = t.effective_config();
     res.bed.material = o.material.name;
+    // The finished part: a second stage on this one's state, in memory, with the clamped factor kept.
+    std::optional<stages::StressResult> part;
+    std::size_t part_factors_reused = 0;
+    if (!part_path.empty()) {
+      stages::StressOptions po = o;
+      po.temperature = part_temperature;
+      po.release = true;
+      po.checkpoint = {};
+      const std::size_t before = factors.reused();
+      part = stages::stress(bed, &res.bed, po);
+      part_factors_reused = factors.reused() - before;
+      part->bed.provenance = res.bed.provenance;
+      part->bed.parameters = res.bed.parameters;
+      part->bed.material = o.material.name;
+    }
+    progress.finish();
 
     auto& r = t.report();
     r["resumed"] = resumable.resumed();
-    r["youngs_modulus_Pa"] = o.material.youngs_modulus;
-    r["poisson_ratio"] = o.material.poisson_ratio;
-    r["thermal_expansion_per_K"] = o.material.thermal_expansion;
-    r["plasticity"] = o.plasticity && !o.material.yield_table.empty();
-    if (!o.material.yield_table.empty()) r["yield_stress_293K_Pa"] = o.material.yield_stress(293.0);
-    r["calibration"] = nlohmann::json::parse(stages::calibration_json(res.calibration));
-    r["calibrated_here"] = res.calibrated_here;
-    r["model_youngs_modulus_Pa"] = res.calibration.youngs_modulus;
-    r["model_poisson_ratio"] = res.calibration.poisson_ratio;
-    r["body_particles"] = res.body_particles;
-    r["part_particles"] = res.part_particles;
-    r["substrate_particles"] = res.substrate_particles;
-    r["clamped_particles"] = res.clamped_particles;
-    r["bonds"] = res.bonds;
-    r["springs"] = res.springs;
-    r["dropped_particles"] = res.dropped_particles;
-    r["floating_pieces"] = res.floating_pieces;
-    r["born_particles"] = res.born_particles;
-    r["born_springs"] = res.born_springs;
-    r["yielding_springs"] = res.yielding_springs;
-    r["cell_packing"] = res.cell_packing;
-    r["substrate_spring_factor"] = res.substrate_spring_factor;
-    r["solver"] = {{"increments", res.increments},
-                   {"method", "nonlinear conjugate gradients (Polak-Ribiere+)"},
-                   {"preconditioner", res.preconditioner},
-                   {"iterations", res.iterations},
-                   {"residual_evaluations", res.residual_evaluations},
-                   {"line_search_evaluations", res.line_search_evaluations},
-                   {"relative_residual", res.residual},
-                   {"tolerance", tolerance},
-                   {"converged", res.converged},
-                   {"factorisation_s", res.factorisation_time},
-                   {"solve_s", res.solve_time}};
-    r["max_von_mises_Pa"] = res.max_von_mises;
-    r["mean_von_mises_Pa"] = res.mean_von_mises;
-    r["mean_stress_Pa"] = res.mean_stress;
-    r["max_plastic_strain"] = res.max_plastic_strain;
-    r["max_displacement_m"] = res.max_displacement;
-    r["p99_von_mises_Pa"] = res.p99_von_mises;
-    r["shape_distortion_m"] = res.shape_distortion;
-    r["rms_shape_distortion_m"] = res.rms_shape_distortion;
-    if (res.distortion_after_release) {
-      r["distortion_after_release_m"] = *res.distortion_after_release;
-      r["rms_distortion_after_release_m"] = *res.rms_distortion_after_release;
-      r["dropped_at_release"] = res.dropped_at_release;
-    }
-    r["wall_time_s"] = res.wall_time;
+    fill_report(r, res, o);
 
-    std::optional<AtomicFile> csv;
-    if (!profile_path.empty()) {
-      csv.emplace(profile_path);
-      std::ofstream f(csv->temp_path());
-      f << "# lpbf-stress: the part's mean stress against height (bins of one median diameter)\n"
-           "z_m,particles,sxx_Pa,syy_Pa,szz_Pa,syz_Pa,sxz_Pa,sxy_Pa,von_mises_Pa\n";
-      f.precision(9);
-      for (const auto& row : res.profile) {
-        f << row.z << "," << row.particles;
-        for (double c : row.stress) f << "," << c;
-        f << "," << row.von_mises << "\n";
-      }
-      if (!f) throw Error(profile_path + ": cannot write");
-    }
+    std::optional<AtomicFile> csv, part_csv;
+    write_profile(profile_path, res, csv);
+    if (part) write_profile(part_profile_path, *part, part_csv);
     io::write_stage_file(output, res.bed);
+    if (part) {
+      io::write_stage_file(part_path, part->bed);
+      if (!part_report_path.empty()) {
+        nlohmann::json pr = nlohmann::json::object();
+        pr["resumed"] = false;
+        fill_report(pr, *part, o);
+        pr["part_temperature_K"] = part_temperature;
+        pr["solver"]["factorisations_reused"] = part_factors_reused;
+        pr["tool"] = "lpbf-stress";
+        pr["tool_version"] = lpbf::version;
+        pr["peak_rss_bytes"] = cli::peak_resident_bytes();
+        write_text_file(part_report_path, pr.dump(2) + "\n");
+      }
+    }
     if (csv) csv->commit();
+    if (part_csv) part_csv->commit();
     resumable.completed();
-    t.info("stress: " + std::to_string(res.part_particles) + " part particles, max von Mises " +
-           std::to_string(res.max_von_mises / 1e6) + " MPa, mean " + std::to_string(res.mean_von_mises / 1e6) + " MPa" +
-           (res.distortion_after_release
-                ? ", distortion after release " + std::to_string(*res.distortion_after_release * 1e6) + " um"
-                : std::string()));
+    t.info("stress: " + summary(res));
+    if (part) t.info("finished part: " + summary(*part));
   });
 }

@@ -9,6 +9,7 @@
 #include <sys/mman.h>
 #endif
 #include <algorithm>
+#include <cstring>
 #include <cstdint>
 #include <cstdlib>
 #include <limits>
@@ -772,7 +773,21 @@ struct Equilibrium::Factor {
   Preconditioner pre;
 };
 
-Equilibrium::Equilibrium(const Body& body, const std::vector<std::array<std::uint8_t, 3>>& fixed)
+struct FactorCache::Entry {
+  Eigen::SparseMatrix<double> K;
+  std::vector<int> owner;
+  std::shared_ptr<const Equilibrium::Factor> factor;
+  bool same(const Eigen::SparseMatrix<double>& k, const std::vector<int>& o) const {
+    auto equal = [](const auto* a, const auto* b, Eigen::Index n) { return n == 0 || std::memcmp(a, b, sizeof(*a) * n) == 0; };
+    return k.rows() == K.rows() && k.cols() == K.cols() && k.nonZeros() == K.nonZeros() && o == owner &&
+           equal(k.outerIndexPtr(), K.outerIndexPtr(), K.outerSize() + 1) &&
+           equal(k.innerIndexPtr(), K.innerIndexPtr(), K.nonZeros()) && equal(k.valuePtr(), K.valuePtr(), K.nonZeros());
+  }
+};
+FactorCache::FactorCache() = default;
+FactorCache::~FactorCache() = default;
+
+Equilibrium::Equilibrium(const Body& body, const std::vector<std::array<std::uint8_t, 3>>& fixed, FactorCache* cache)
     : body_(body), fixed_(fixed) {
   if (fixed.size() != body.size()) throw Error("mechanics: the supports do not belong to this body");
   dof_.assign(3 * body.size(), -1);
@@ -783,7 +798,14 @@ Equilibrium::Equilibrium(const Body& body, const std::vector<std::array<std::uin
   std::vector<int> owner(static_cast<std::size_t>(nfree_));
   for (std::size_t d = 0; d < dof_.size(); ++d)
     if (dof_[d] >= 0) owner[static_cast<std::size_t>(dof_[d])] = static_cast<int>(d / 3);
-  factor_ = std::make_unique<Factor>(Factor{Preconditioner(elastic_stiffness(body, dof_, nfree_), owner)});
+  Eigen::SparseMatrix<double> K = elastic_stiffness(body, dof_, nfree_);
+  if (cache && cache->last_ && cache->last_->same(K, owner)) {
+    factor_ = cache->last_->factor;
+    ++cache->reused_;
+    return;
+  }
+  factor_ = std::make_shared<const Factor>(Factor{Preconditioner(K, owner)});
+  if (cache) cache->last_.reset(new FactorCache::Entry{std::move(K), std::move(owner), factor_});
 }
 
 Equilibrium::~Equilibrium() = default;

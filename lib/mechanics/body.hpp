@@ -130,11 +130,29 @@ struct SolveReport {
   std::size_t yielding = 0;  // springs at their yield elongation
 };
 
+// The last factorisation an Equilibrium made through it, kept for the next: an Equilibrium whose elastic stiffness
+// matrix equals that one to the bit (its pattern and values: the same body on the same supports) takes its factor
+// instead of factorising again. In lpbf-stress --part: the part's clamped cooling after the last layer's stress.
+class FactorCache {
+ public:
+  FactorCache();
+  ~FactorCache();
+  FactorCache(const FactorCache&) = delete;
+  FactorCache& operator=(const FactorCache&) = delete;
+  std::size_t reused() const { return reused_; }  // factorisations saved so far
+
+ private:
+  friend class Equilibrium;
+  struct Entry;
+  std::unique_ptr<Entry> last_;
+  std::size_t reused_ = 0;
+};
+
 // The equilibria of one body on one set of supports: the elastic stiffness factorised once (the preconditioner),
 // then any number of loads (increments, tensile steps) whose `fixed` is the one given here.
 class Equilibrium {
  public:
-  Equilibrium(const Body& body, const std::vector<std::array<std::uint8_t, 3>>& fixed);
+  Equilibrium(const Body& body, const std::vector<std::array<std::uint8_t, 3>>& fixed, FactorCache* cache = nullptr);
   ~Equilibrium();
   Equilibrium(const Equilibrium&) = delete;
   Equilibrium& operator=(const Equilibrium&) = delete;
@@ -144,12 +162,13 @@ class Equilibrium {
   SolveReport solve(State& state, const Load& load, const SolveOptions& options) const;
 
  private:
+  friend class FactorCache;
   struct Factor;
   const Body& body_;
   std::vector<std::array<std::uint8_t, 3>> fixed_;
   std::vector<int> dof_;  // each particle axis's free degree of freedom (-1: fixed)
   int nfree_ = 0;
-  std::unique_ptr<Factor> factor_;  // null when every degree of freedom is prescribed
+  std::shared_ptr<const Factor> factor_;  // null when every degree of freedom is prescribed
 };
 
 // Where a sequence of load increments stands between two of them: the next increment, and the displacement change

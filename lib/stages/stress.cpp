@@ -711,7 +711,7 @@ void load_thermal_strain(const StressOptions& o, const BodyParticles& bp, const 
     o.checkpoint.save(w.take(), "load increment " + std::to_string(at.next) + " of " + std::to_string(res.increments));
   };
   auto t_phase = Clock::now();
-  const mechanics::Equilibrium equilibrium(body, load.fixed);
+  const mechanics::Equilibrium equilibrium(body, load.fixed, o.factor_cache);
   res.factorisation_time += seconds_since(t_phase);
   t_phase = Clock::now();
   mechanics::solve_increments(
@@ -751,7 +751,7 @@ struct Released {
 
 Released release_part(const io::StageFile& bed, const BodyParticles& bp, const physics::Material& m,
                       const mechanics::Body& body, const mechanics::State& st, const Birth& b,
-                      const mechanics::SolveOptions& so, StressResult& res) {
+                      const mechanics::SolveOptions& so, mechanics::FactorCache* cache, StressResult& res) {
   const Particles& p = bed.particles;
   const auto& pk = bp.pk;
   const std::size_t nb = pk.index.size();
@@ -820,7 +820,7 @@ Released release_part(const io::StageFile& bed, const BodyParticles& bp, const p
   for (std::size_t k = 0; k < keep.size(); ++k) pl.temperature[k] = b.T_now[keep[k]];
   const auto before = rel.state.u;
   auto t_phase = Clock::now();
-  const mechanics::Equilibrium released(rel.body, pl.fixed);
+  const mechanics::Equilibrium released(rel.body, pl.fixed, cache);
   res.factorisation_time += seconds_since(t_phase);
   t_phase = Clock::now();
   record_solve(released.solve(rel.state, pl, so), res);
@@ -987,7 +987,7 @@ StressResult stress(const io::StageFile& bed, const io::StageFile* previous, con
   if (o.plasticity && !m.yield_table.empty()) so.yield_stress = [&m](double T) { return m.yield_stress(T); };
   load_thermal_strain(o, bp, body, birth, so, st, res);
   if (o.release) {
-    const Released rel = release_part(bed, bp, m, body, st, birth, so, res);
+    const Released rel = release_part(bed, bp, m, body, st, birth, so, o.factor_cache, res);
     if (o.progress) o.progress(0.95);
     write_outputs(bed, o, bp, birth, rel.keep, rel.body, rel.state, rel.eps, res);
   } else {

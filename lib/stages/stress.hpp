@@ -46,6 +46,9 @@ struct StressOptions {
   std::string cache_dir;                 // calibrations cached here (empty: none)
   std::function<void(double)> progress;  // fraction done
   Checkpointing checkpoint;  // interrupted between two load increments: the state handed over / taken back
+  // Factorisations kept between runs in one process (not owned): a stiffness equal to the bit to the last one
+  // factorised takes its factor (mechanics::FactorCache; lpbf-stress --part).
+  mechanics::FactorCache* factor_cache = nullptr;
 };
 
 struct StressProfileRow {

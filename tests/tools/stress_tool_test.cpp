@@ -129,6 +129,53 @@ TEST(StressTool, WhatOnlyThePlateHeldIsDroppedAtRelease) {
   EXPECT_EQ(io::read_stage_file(dir / "loose.part.vtkhdf").particles.size(), loose["part_particles"].get<std::size_t>());
 }
 
+// --part: the finished part from this run's state, in the same process, is what a second run on the written state
+// gives (--previous OUT --temperature T --release), to the last digit, and its clamped cooling takes the layer's
+// factor (the same stiffness on the same supports) instead of factorising again.
+TEST(StressTool, ThePartFromTheSameRunIsTheSecondRunsAndReusesTheClampedFactor) {
+  test::TempDir dir;
+  test::write_bonded_bed(dir / "bed.vtkhdf", true);
+  test::write_stress_calibration(dir / "cal.json");
+  const auto bed = (dir / "bed.vtkhdf").string(), cal = " --calibration " + (dir / "cal.json").string() + " --quiet";
+  auto r = test::run_tool("lpbf-stress", bed + " -o " + (dir / "a.vtkhdf").string() + " --report " +
+                                             (dir / "a.json").string() + " --temperature 500K" + cal);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = test::run_tool("lpbf-stress", bed + " --previous " + (dir / "a.vtkhdf").string() + " -o " +
+                                        (dir / "p.vtkhdf").string() + " --report " + (dir / "p.json").string() +
+                                        " --profile " + (dir / "p.csv").string() + " --temperature 293K --release" + cal);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = test::run_tool("lpbf-stress", bed + " -o " + (dir / "b.vtkhdf").string() + " --report " +
+                                        (dir / "b.json").string() + " --temperature 500K --part " +
+                                        (dir / "q.vtkhdf").string() + " --part-report " + (dir / "q.json").string() +
+                                        " --part-profile " + (dir / "q.csv").string() + " --part-temperature 293K" + cal);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto a = read_json(dir / "a.json"), b = read_json(dir / "b.json");
+  const auto p = read_json(dir / "p.json"), q = read_json(dir / "q.json");
+  EXPECT_EQ(b["max_von_mises_Pa"], a["max_von_mises_Pa"]);  // the layer's own answer unchanged
+  for (const char* key : {"max_von_mises_Pa", "mean_von_mises_Pa", "distortion_after_release_m", "max_plastic_strain",
+                          "part_particles", "dropped_at_release"})
+    EXPECT_EQ(q[key], p[key]) << key;
+  EXPECT_GT(q["distortion_after_release_m"].get<double>(), 0.0);
+  EXPECT_EQ(q["solver"]["factorisations_reused"].get<int>(), 1);
+  EXPECT_EQ(q["tool"], "lpbf-stress");
+  std::ifstream pc(dir / "p.csv"), qc(dir / "q.csv");
+  const std::string ptext((std::istreambuf_iterator<char>(pc)), {}), qtext((std::istreambuf_iterator<char>(qc)), {});
+  EXPECT_EQ(qtext, ptext);
+  const auto pf = io::read_stage_file(dir / "p.vtkhdf"), qf = io::read_stage_file(dir / "q.vtkhdf");
+  EXPECT_EQ(qf.particles.position, pf.particles.position);
+  ASSERT_TRUE(qf.point_data.count("von_mises"));
+  EXPECT_EQ(qf.point_data.at("von_mises").values, pf.point_data.at("von_mises").values);
+  // --part with --release, or its report without it, is refused before anything is written.
+  r = test::run_tool("lpbf-stress", bed + " -o " + (dir / "c.vtkhdf").string() + " --release --part " +
+                                        (dir / "d.vtkhdf").string() + cal);
+  EXPECT_EQ(r.exit_code, 2);
+  r = test::run_tool("lpbf-stress", bed + " -o " + (dir / "c.vtkhdf").string() + " --part-report " +
+                                        (dir / "d.json").string() + cal);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_FALSE(std::filesystem::exists(dir / "c.vtkhdf"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "d.vtkhdf"));
+}
+
 TEST(StressTool, BadInputIsRefusedByNameWithoutOutput) {
   test::TempDir dir;
   test::write_bonded_bed(dir / "bed.vtkhdf");
