@@ -24,7 +24,11 @@ std::vector<NeighbourPair> find_neighbour_pairs(const std::vector<Vec3>& positio
   if (n < 2) return pairs;
   if (radius.size() != n) throw Error("find_neighbour_pairs: position and radius differ in length");
   const double r_max = *std::max_element(radius.begin(), radius.end());
-  const double cell = 2.0 * r_max + std::max(max_gap, 0.0);
+  // Cells of a half of the largest reach, searched two cells out: 5^3 half-cells hold 15.6 of the full-size cells'
+  // volume where 3^3 full-size cells hold 27 (on the print's layer-6 bed: 42 million candidate pairs for 0.64
+  // million neighbours with full-size cells).
+  constexpr long span = 2;
+  const double cell = (2.0 * r_max + std::max(max_gap, 0.0)) / span;
 
   // Grid extent: the box on periodic axes, the particles' bounding box otherwise.
   Vec3 lo, hi;
@@ -73,30 +77,82 @@ std::vector<NeighbourPair> find_neighbour_pairs(const std::vector<Vec3>& positio
     for (std::size_t i = 0; i < n; ++i) sorted[fill[cell_of[i]]++] = static_cast<std::uint32_t>(i);
   }
 
+  // The particles' coordinates and radii in cell order: the pair loops read them in sequence. On a periodic axis a
+  // coordinate outside the box is wrapped into it, as its cell is (one inside is kept as it is, to the bit).
+  const Vec3 L = box.length();
+  auto wrapped = [&](double x, int k) {
+    if (!box.periodic[k] || (x >= box.lo[k] && x < box.hi[k])) return x;
+    return x - L[k] * std::floor((x - box.lo[k]) / L[k]);
+  };
+  std::vector<double> sx(n), sy(n), sz(n), sr(n);
+  for (std::size_t a = 0; a < n; ++a) {
+    const std::uint32_t i = sorted[a];
+    sx[a] = wrapped(position[i].x(), 0), sy[a] = wrapped(position[i].y(), 1), sz[a] = wrapped(position[i].z(), 2);
+    sr[a] = radius[i];
+  }
+  pairs.reserve(4 * n);
+  // The pairs of cell c with cell `other` (each cell pair once, `other` >= c), the image of `other`'s particles
+  // shifted by -shift[k] * L on each axis (the minimum image of a pair within reach: the arithmetic of
+  // PeriodicBox::minimum_image, d - L round(d / L), with round(d / L) = shift).
+  auto cell_pairs = [&](long c, long other, const std::array<double, 3>& shift) {
+    for (auto a = cell_start[c]; a < cell_start[c + 1]; ++a) {
+      const double xi = sx[a], yi = sy[a], zi = sz[a], ri = sr[a];
+      const auto b0 = other == c ? a + 1 : cell_start[other];
+      for (auto b = b0; b < cell_start[other + 1]; ++b) {
+        Vec3 d(sx[b] - xi, sy[b] - yi, sz[b] - zi);
+        for (int k = 0; k < 3; ++k)
+          if (box.periodic[k]) d[k] -= L[k] * shift[k];
+        const double reach = ri + sr[b] + max_gap;
+        const double d2 = d.squaredNorm();
+        if (d2 >= reach * reach) continue;
+        const double gap = std::sqrt(d2) - ri - sr[b];
+        const std::uint32_t i = sorted[a], j = sorted[b];
+        if (i < j)
+          pairs.push_back({i, j, d, gap});
+        else
+          pairs.push_back({j, i, -d, gap});
+      }
+    }
+  };
+  // With at least 2 span + 1 cells along each periodic axis, each neighbour cell is one image: its shift is known.
+  // Fewer, a cell can be its own neighbour through several images: each candidate's image is then found by rounding.
+  bool known_images = true;
+  for (int k = 0; k < 3; ++k) known_images = known_images && (!box.periodic[k] || dims[k] >= 2 * span + 1);
   std::vector<long> neighbour_cells;
-  neighbour_cells.reserve(27);
+  neighbour_cells.reserve((2 * span + 1) * (2 * span + 1) * (2 * span + 1));
   for (long cz = 0; cz < dims[2]; ++cz)
     for (long cy = 0; cy < dims[1]; ++cy)
       for (long cx = 0; cx < dims[0]; ++cx) {
         const long c = (cz * dims[1] + cy) * dims[0] + cx;
         if (cell_start[c] == cell_start[c + 1]) continue;
         neighbour_cells.clear();
-        for (long dz = -1; dz <= 1; ++dz)
-          for (long dy = -1; dy <= 1; ++dy)
-            for (long dx = -1; dx <= 1; ++dx) {
+        for (long dz = -span; dz <= span; ++dz)
+          for (long dy = -span; dy <= span; ++dy)
+            for (long dx = -span; dx <= span; ++dx) {
               long q[3] = {cx + dx, cy + dy, cz + dz};
+              std::array<double, 3> shift{0.0, 0.0, 0.0};
               bool inside = true;
               for (int k = 0; k < 3; ++k) {
                 if (box.periodic[k]) {
-                  q[k] = (q[k] % dims[k] + dims[k]) % dims[k];
+                  const long w = (q[k] % dims[k] + dims[k]) % dims[k];
+                  // Wrapped below the grid: the other cell's particles lie near hi, one box length too far up.
+                  shift[k] = q[k] < 0 ? -1.0 : q[k] >= dims[k] ? 1.0 : 0.0;
+                  shift[k] = -shift[k];
+                  q[k] = w;
                 } else if (q[k] < 0 || q[k] >= dims[k]) {
                   inside = false;
                 }
               }
               if (!inside) continue;
               const long other = (q[2] * dims[1] + q[1]) * dims[0] + q[0];
-              if (other >= c) neighbour_cells.push_back(other);  // each cell pair once
+              if (other < c) continue;  // each cell pair once
+              if (known_images) {
+                cell_pairs(c, other, shift);
+              } else {
+                neighbour_cells.push_back(other);
+              }
             }
+        if (known_images) continue;
         std::sort(neighbour_cells.begin(), neighbour_cells.end());
         neighbour_cells.erase(std::unique(neighbour_cells.begin(), neighbour_cells.end()), neighbour_cells.end());
         for (long other : neighbour_cells) {

@@ -1,5 +1,6 @@
 // Neighbour search on a uniform cell grid (linked cells, Allen & Tildesley ch. 5) with optional periodic
-// x/y. Cell size = largest diameter + skin, so a 1:3 size ratio costs at most 27 cells per particle.
+// x/y. Cells of half the largest diameter + skin, searched two cells out (5^3 half-cells: 15.6 full cells' volume
+// instead of 3^3 = 27); the particles are read in cell order, a neighbour cell across a periodic face by its image.
 // Used by the DEM (contact detection) and the thermal stages (conductance network).
 #pragma once
 #include <array>

@@ -33,6 +33,12 @@ void check(bool periodic) {
     x.emplace_back(box.lo.x() + u(rng) * 4e-4, box.lo.y() + u(rng) * 3e-4, u(rng) * 2e-4);
     r.push_back(7.5e-6 + u(rng) * 15e-6);  // diameters 15-45 um
   }
+  if (periodic)  // a few just outside the box on the periodic axes (their cells are their images')
+    for (int i = 0; i < 20; ++i) {
+      x.emplace_back(i % 2 ? -u(rng) * 2e-5 : 4e-4 + u(rng) * 2e-5, i % 3 ? u(rng) * 3e-4 : 3e-4 + u(rng) * 1e-5,
+                     u(rng) * 2e-4);
+      r.push_back(7.5e-6 + u(rng) * 15e-6);
+    }
   const double max_gap = 2e-6;
   const auto pairs = lpbf::find_neighbour_pairs(x, r, box, max_gap);
   const auto expected = brute_force(x, r, box, max_gap);
