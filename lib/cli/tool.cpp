@@ -90,13 +90,14 @@ bool same_file(const fs::path& a, const fs::path& b) {
   return fs::weakly_canonical(a, ec) == fs::weakly_canonical(b, ec);
 }
 
-}  // namespace
-
+// The process's peak resident set size so far (getrusage: kilobytes on Linux).
 std::int64_t peak_resident_bytes() {
   rusage u{};
   if (getrusage(RUSAGE_SELF, &u) != 0) return -1;
   return static_cast<std::int64_t>(u.ru_maxrss) * 1024;
 }
+
+}  // namespace
 
 Tool::Tool(std::string name, std::string description) : name_("lpbf-" + name), app_(std::move(description), name_) {
   app_.set_version_flag("--version", std::string(name_) + " " + lpbf::version + " (git " + lpbf::git_sha + ")");

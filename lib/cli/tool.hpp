@@ -58,9 +58,6 @@ class Tool {
 
 // A quantity option: "--power 45W" / "--power 0.045kW" / "--power 45" (SI) into `target` (SI). A value of
 // the wrong dimension is a usage error naming the option. The default shown in --help is the current target.
-// The process's peak resident set size so far, bytes (getrusage; -1 if unknown). Every report carries it.
-std::int64_t peak_resident_bytes();
-
 CLI::Option* add_quantity(CLI::App& app, const std::string& name, double& target, units::Dimension dimension,
                           const std::string& description);
 

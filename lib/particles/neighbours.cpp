@@ -91,17 +91,14 @@ std::vector<NeighbourPair> find_neighbour_pairs(const std::vector<Vec3>& positio
     sr[a] = radius[i];
   }
   pairs.reserve(4 * n);
-  // The pairs of cell c with cell `other` (each cell pair once, `other` >= c), the image of `other`'s particles
-  // shifted by -shift[k] * L on each axis (the minimum image of a pair within reach: the arithmetic of
-  // PeriodicBox::minimum_image, d - L round(d / L), with round(d / L) = shift).
-  auto cell_pairs = [&](long c, long other, const std::array<double, 3>& shift) {
+  // The pairs of cell c with cell `other` (each cell pair once, `other` >= c); branch(a, b): x_b - x_a of two
+  // particles (in cell order) with the periodic image applied.
+  auto cell_pairs = [&](long c, long other, auto&& branch) {
     for (auto a = cell_start[c]; a < cell_start[c + 1]; ++a) {
-      const double xi = sx[a], yi = sy[a], zi = sz[a], ri = sr[a];
+      const double ri = sr[a];
       const auto b0 = other == c ? a + 1 : cell_start[other];
       for (auto b = b0; b < cell_start[other + 1]; ++b) {
-        Vec3 d(sx[b] - xi, sy[b] - yi, sz[b] - zi);
-        for (int k = 0; k < 3; ++k)
-          if (box.periodic[k]) d[k] -= L[k] * shift[k];
+        const Vec3 d = branch(a, b);
         const double reach = ri + sr[b] + max_gap;
         const double d2 = d.squaredNorm();
         if (d2 >= reach * reach) continue;
@@ -134,11 +131,10 @@ std::vector<NeighbourPair> find_neighbour_pairs(const std::vector<Vec3>& positio
               bool inside = true;
               for (int k = 0; k < 3; ++k) {
                 if (box.periodic[k]) {
-                  const long w = (q[k] % dims[k] + dims[k]) % dims[k];
-                  // Wrapped below the grid: the other cell's particles lie near hi, one box length too far up.
-                  shift[k] = q[k] < 0 ? -1.0 : q[k] >= dims[k] ? 1.0 : 0.0;
-                  shift[k] = -shift[k];
-                  q[k] = w;
+                  // Wrapped below the grid, the other cell's particles lie one box length too far up (d − L),
+                  // above it one too far down (d + L): round(d / L) of PeriodicBox::minimum_image, known.
+                  shift[k] = q[k] < 0 ? 1.0 : q[k] >= dims[k] ? -1.0 : 0.0;
+                  q[k] = (q[k] % dims[k] + dims[k]) % dims[k];
                 } else if (q[k] < 0 || q[k] >= dims[k]) {
                   inside = false;
                 }
@@ -147,7 +143,13 @@ std::vector<NeighbourPair> find_neighbour_pairs(const std::vector<Vec3>& positio
               const long other = (q[2] * dims[1] + q[1]) * dims[0] + q[0];
               if (other < c) continue;  // each cell pair once
               if (known_images) {
-                cell_pairs(c, other, shift);
+                // d − L shift: the arithmetic of minimum_image with its rounding known.
+                cell_pairs(c, other, [&](std::uint32_t a, std::uint32_t b) {
+                  Vec3 d(sx[b] - sx[a], sy[b] - sy[a], sz[b] - sz[a]);
+                  for (int k = 0; k < 3; ++k)
+                    if (box.periodic[k]) d[k] -= L[k] * shift[k];
+                  return d;
+                });
               } else {
                 neighbour_cells.push_back(other);
               }
@@ -155,24 +157,10 @@ std::vector<NeighbourPair> find_neighbour_pairs(const std::vector<Vec3>& positio
         if (known_images) continue;
         std::sort(neighbour_cells.begin(), neighbour_cells.end());
         neighbour_cells.erase(std::unique(neighbour_cells.begin(), neighbour_cells.end()), neighbour_cells.end());
-        for (long other : neighbour_cells) {
-          for (auto a = cell_start[c]; a < cell_start[c + 1]; ++a) {
-            const std::uint32_t i = sorted[a];
-            const auto b0 = other == c ? a + 1 : cell_start[other];
-            for (auto b = b0; b < cell_start[other + 1]; ++b) {
-              const std::uint32_t j = sorted[b];
-              const Vec3 d = box.minimum_image(position[i], position[j]);
-              const double reach = radius[i] + radius[j] + max_gap;
-              const double d2 = d.squaredNorm();
-              if (d2 >= reach * reach) continue;
-              const double gap = std::sqrt(d2) - radius[i] - radius[j];
-              if (i < j)
-                pairs.push_back({i, j, d, gap});
-              else
-                pairs.push_back({j, i, -d, gap});
-            }
-          }
-        }
+        for (long other : neighbour_cells)
+          cell_pairs(c, other, [&](std::uint32_t a, std::uint32_t b) {
+            return box.minimum_image(Vec3(sx[a], sy[a], sz[a]), Vec3(sx[b], sy[b], sz[b]));
+          });
       }
   std::sort(pairs.begin(), pairs.end(), [](const NeighbourPair& a, const NeighbourPair& b) {
     return a.i != b.i ? a.i < b.i : a.j < b.j;
