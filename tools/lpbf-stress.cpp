@@ -11,7 +11,6 @@
 #include "cli/tool.hpp"
 #include "core/atomic_file.hpp"
 #include "core/error.hpp"
-#include "core/version.hpp"
 #include "io/stage_file.hpp"
 #include "physics/material.hpp"
 #include "stages/stress.hpp"
@@ -217,11 +216,11 @@ int main(int argc, char** argv) {
     // The finished part: a second stage on this one's state, in memory, with the clamped factor kept.
     std::optional<stages::StressResult> part;
     std::size_t part_factors_reused = 0;
+    stages::StressOptions po = o;
+    po.temperature = part_temperature;
+    po.release = true;
+    po.checkpoint = {};
     if (!part_path.empty()) {
-      stages::StressOptions po = o;
-      po.temperature = part_temperature;
-      po.release = true;
-      po.checkpoint = {};
       const std::size_t before = factors.reused();
       part = stages::stress(bed, &res.bed, po);
       part_factors_reused = factors.reused() - before;
@@ -244,13 +243,10 @@ int main(int argc, char** argv) {
       if (!part_report_path.empty()) {
         nlohmann::json pr = nlohmann::json::object();
         pr["resumed"] = false;
-        fill_report(pr, *part, o);
+        fill_report(pr, *part, po);
         pr["part_temperature_K"] = part_temperature;
         pr["solver"]["factorisations_reused"] = part_factors_reused;
-        pr["tool"] = "lpbf-stress";
-        pr["tool_version"] = lpbf::version;
-        pr["peak_rss_bytes"] = cli::peak_resident_bytes();
-        write_text_file(part_report_path, pr.dump(2) + "\n");
+        t.write_report(part_report_path, std::move(pr));
       }
     }
     if (csv) csv->commit();

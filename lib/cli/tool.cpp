@@ -122,16 +122,10 @@ int Tool::run(int argc, char** argv, const std::function<void(Tool&)>& body) {
     if (!report_path_.empty() && report_path_ != "-") {
       AtomicFile probe(report_path_);  // fails early if the report's directory does not exist
     }
-    const double start = now_seconds();
+    start_ = now_seconds();
     interrupt::install_handlers();
     body(*this);
-    if (!report_path_.empty()) {
-      report_["tool"] = name_;
-      report_["tool_version"] = lpbf::version;
-      if (!report_.contains("wall_time_s")) report_["wall_time_s"] = now_seconds() - start;
-      report_["peak_rss_bytes"] = peak_resident_bytes();
-      write_text_file(report_path_, report_.dump(2) + "\n");
-    }
+    if (!report_path_.empty()) write_report(report_path_, std::move(report_));
     return 0;
   } catch (const UsageError& e) {
     std::cerr << name_ << ": error: " << e.what() << "\n" << "Run with --help for more information.\n";
@@ -149,6 +143,14 @@ int Tool::run(int argc, char** argv, const std::function<void(Tool&)>& body) {
     std::cerr << name_ << ": error: internal error: " << e.what() << "\n";
     return 1;
   }
+}
+
+void Tool::write_report(const std::string& path, nlohmann::json report) const {
+  report["tool"] = name_;
+  report["tool_version"] = lpbf::version;
+  if (!report.contains("wall_time_s")) report["wall_time_s"] = now_seconds() - start_;
+  report["peak_rss_bytes"] = peak_resident_bytes();
+  write_text_file(path, report.dump(2) + "\n");
 }
 
 io::Provenance Tool::provenance(const std::vector<fs::path>& inputs, std::uint64_t seed) const {

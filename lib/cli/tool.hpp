@@ -31,6 +31,10 @@ class Tool {
 
   // The JSON report; the body fills it, run() writes it to --report (if given) after the body succeeds.
   nlohmann::json& report() { return report_; }
+  // Writes `report` to `path` ('-': stdout) stamped as run() stamps --report's: the tool, its version, the wall time
+  // since run() began (unless the report has its own) and the process's peak memory. For a tool's second output
+  // (lpbf-stress --part's report).
+  void write_report(const std::string& path, nlohmann::json report) const;
 
   // Provenance for the stage file: tool, version, git sha, time, command line, sha256 of the inputs, seed.
   io::Provenance provenance(const std::vector<std::filesystem::path>& inputs, std::uint64_t seed = 0) const;
@@ -54,6 +58,7 @@ class Tool {
   bool quiet_ = false;
   std::string command_line_;
   nlohmann::json report_ = nlohmann::json::object();
+  double start_ = 0.0;  // s, when run() began (the reports' wall time)
 };
 
 // A quantity option: "--power 45W" / "--power 0.045kW" / "--power 45" (SI) into `target` (SI). A value of

@@ -55,7 +55,7 @@ inline const SilenceHdf5 silence_hdf5;
 // Whether a dataset of `count` values of `size` bytes is worth HDF5's shuffle + deflate filters: when three samples
 // of it (its start, middle and end, 4,096 values each), byte-shuffled as the filter does, deflate to at most 2/3 of
 // their size at zlib's fastest level. Measured on the print's layer-6 bed (docs/FORMAT.md, "Compression"): its
-// float64 fields (positions, temperatures, masses, radii) deflate only 1.2-1.4:1 and took 80 % of the writing's
+// float64 fields (positions, temperatures, masses, radii) deflate only 1.2-1.7:1 and took 80 % of the writing's
 // deflate time; the integer, state and constant fields deflate 4-800:1 in a few ms.
 inline bool worth_deflating(const void* data, std::size_t count, std::size_t size) {
   constexpr std::size_t sample = 4096;
